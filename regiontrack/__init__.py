@@ -1,0 +1,17 @@
+"""regiontrack: adaptive region tracking control for AUVs (Li, Hou & Cheah, ICARCV 2010).
+
+>>> import regiontrack as rt
+>>> system = rt.build(rt.load_config("configs/paper_cube.yaml"))   # doctest: +SKIP
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _version
+
+from .config import Config, ConfigError, load_config
+from .system import System, build
+
+try:
+    __version__ = _version("regiontrack")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0+unknown"
+
+__all__ = ["Config", "ConfigError", "System", "build", "load_config", "__version__"]

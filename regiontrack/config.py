@@ -1,0 +1,492 @@
+"""Experiment configuration: a YAML schema validated with pydantic.
+
+Every problem in a config is reported at once, each with its key path
+(``regions[1].radius``) and the reason; see :class:`ConfigError`.
+Defaults are filled in, so ``Config.model_dump()`` is the resolved config a
+run saves for reproducibility.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import casadi as ca
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .expressions import ExpressionError, parse_expression
+from .kinematics import PITCH_LIMIT
+from .model import COEFFICIENT_LENGTHS, ODIN_PARAMETERS, ODIN_STRUCTURE
+from .parameters import DEFAULT_ADAPTED
+from .regions import COORDINATES
+
+__all__ = ["Config", "ConfigError", "load_config", "format_validation_error"]
+
+Coordinate = Literal["x", "y", "z", "phi", "theta", "psi"]
+Expression = Union[float, str]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class ConfigError(ValueError):
+    """A config with one or more problems; ``problems`` lists (key path, reason)."""
+
+    def __init__(self, problems: list[tuple[str, str]], source: str | None = None):
+        self.problems = problems
+        self.source = source
+        head = f"invalid config {source}" if source else "invalid config"
+        lines = [f"{head}: {len(problems)} problem{'s' if len(problems) != 1 else ''}"]
+        lines += [f"  {path}: {reason}" if path else f"  {reason}" for path, reason in problems]
+        super().__init__("\n".join(lines))
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+def _check_expression(value, variables: tuple[str, ...]):
+    symbols = {name: ca.SX.sym(name) for name in variables}
+    try:
+        parse_expression(value, symbols)
+    except ExpressionError as exc:
+        raise ValueError(str(exc)) from None
+    return value
+
+
+def _evaluate_constant(value) -> float:
+    expr = parse_expression(value, {})
+    return float(ca.evalf(expr))
+
+
+def _positive_list(values, n: int | None, what: str):
+    arr = np.atleast_1d(np.asarray(values, dtype=float))
+    if n is not None and arr.size not in (1, n):
+        raise ValueError(f"{what} needs {n} entries (or one for all), got {arr.size}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{what} must be positive and finite, got {list(arr)}")
+    return values
+
+
+# --------------------------------------------------------------------------- vehicle
+class StructureConfig(_Strict):
+    """How the model coefficients are made of the vehicle parameters (expressions)."""
+
+    mass: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["mass"]))
+    linear_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["linear_damping"]))
+    quadratic_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["quadratic_damping"]))
+    restoring: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["restoring"]))
+
+    @model_validator(mode="after")
+    def _lengths(self):
+        for key, n in COEFFICIENT_LENGTHS.items():
+            if len(getattr(self, key)) != n:
+                raise ValueError(f"{key} needs {n} entries, got {len(getattr(self, key))}")
+        return self
+
+
+class VehicleConfig(_Strict):
+    """The vehicle: physical parameter values (SI) and the model structure."""
+
+    parameters: dict[str, FiniteFloat] = Field(default_factory=dict)
+    structure: StructureConfig = Field(default_factory=StructureConfig)
+    hull_radius: PositiveFloat = 0.315  # m, for clearance to obstacles
+
+    @field_validator("parameters")
+    @classmethod
+    def _merge_defaults(cls, value):
+        merged = {name: v for name, (v, _, _) in ODIN_PARAMETERS.items()}
+        merged.update(value)
+        return merged
+
+    @model_validator(mode="after")
+    def _structure_names(self):
+        names = tuple(self.parameters)
+        problems = []
+        for key in COEFFICIENT_LENGTHS:
+            for i, entry in enumerate(getattr(self.structure, key)):
+                try:
+                    _check_expression(entry, names)
+                except ValueError as exc:
+                    problems.append(f"structure.{key}[{i}]: {exc}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+class AdaptationConfig(_Strict):
+    """Adapted parameters theta_d, the gain Ld (eq. 18) and theta_hat(0)."""
+
+    parameters: list[str] = Field(default_factory=lambda: list(DEFAULT_ADAPTED))
+    gain: Union[PositiveFloat, list[PositiveFloat]] = 10.0
+    #: theta_hat(0): a number is a fraction of the true value; a mapping gives values.
+    initial_estimate: Union[FiniteFloat, dict[str, FiniteFloat]] = 0.5
+
+
+# --------------------------------------------------------------------------- regions
+class _RegionBase(_Strict):
+    pass
+
+
+class BoxConfig(_RegionBase):
+    """(d_j - c_j)^2 <= b_j^2 for each listed coordinate (one region function each)."""
+
+    type: Literal["box"]
+    coordinates: list[Coordinate] = Field(default_factory=lambda: list(COORDINATES))
+    half_widths: list[PositiveFloat]
+    kp: Union[PositiveFloat, list[PositiveFloat]]
+    center: list[FiniteFloat] | None = None
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        n = len(self.coordinates)
+        if len(set(self.coordinates)) != n:
+            raise ValueError(f"coordinates {self.coordinates} repeat a coordinate")
+        if len(self.half_widths) != n:
+            raise ValueError(f"half_widths needs {n} entries (one per coordinate), got {len(self.half_widths)}")
+        if isinstance(self.kp, list) and len(self.kp) not in (1, n):
+            raise ValueError(f"kp needs {n} entries (or one number), got {len(self.kp)}")
+        if self.center is not None and len(self.center) != n:
+            raise ValueError(f"center needs {n} entries, got {len(self.center)}")
+        return self
+
+
+class SphereConfig(_RegionBase):
+    type: Literal["sphere"]
+    radius: PositiveFloat
+    kp: PositiveFloat
+    coordinates: list[Coordinate] = Field(default_factory=lambda: ["x", "y", "z"])
+    center: list[FiniteFloat] | None = None
+
+
+class EllipsoidConfig(_RegionBase):
+    type: Literal["ellipsoid"]
+    semi_axes: list[PositiveFloat]
+    kp: PositiveFloat
+    coordinates: list[Coordinate] = Field(default_factory=lambda: ["x", "y", "z"])
+    center: list[FiniteFloat] | None = None
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if len(self.semi_axes) != len(self.coordinates):
+            raise ValueError(f"semi_axes needs {len(self.coordinates)} entries, got {len(self.semi_axes)}")
+        return self
+
+
+class CylinderConfig(_RegionBase):
+    type: Literal["cylinder"]
+    axis: Literal["x", "y", "z"]
+    radius: PositiveFloat
+    kp: PositiveFloat
+    center: list[FiniteFloat] | None = None
+
+
+class DepthBandConfig(_RegionBase):
+    type: Literal["depth_band"]
+    z_min: FiniteFloat
+    z_max: FiniteFloat
+    kp: PositiveFloat
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.z_min < self.z_max:
+            raise ValueError(f"the band has no interior: z_min = {self.z_min} must be < z_max = {self.z_max}")
+        return self
+
+
+class HalfSpaceConfig(_RegionBase):
+    type: Literal["half_space"]
+    normal: dict[Coordinate, FiniteFloat]
+    offset: FiniteFloat = 0.0
+    kp: PositiveFloat
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, value):
+        if not value or all(v == 0 for v in value.values()):
+            raise ValueError("the normal must have a nonzero entry")
+        return value
+
+
+class IntersectionConfig(_RegionBase):
+    type: Literal["intersection"]
+    regions: list["RegionConfig"] = Field(min_length=1)
+
+
+RegionConfig = Annotated[
+    Union[BoxConfig, SphereConfig, EllipsoidConfig, CylinderConfig, DepthBandConfig, HalfSpaceConfig, IntersectionConfig],
+    Field(discriminator="type"),
+]
+IntersectionConfig.model_rebuild()
+
+REGION_TYPES = ("box", "sphere", "ellipsoid", "cylinder", "depth_band", "half_space", "intersection")
+
+
+# --------------------------------------------------------------------------- the rest
+class ControllerConfig(_Strict):
+    """Kv (eq. 17, six entries) and alpha (eq. 11)."""
+
+    Kv: list[PositiveFloat]
+    alpha: PositiveFloat = 1.0
+
+    @field_validator("Kv")
+    @classmethod
+    def _six(cls, value):
+        if len(value) != 6:
+            raise ValueError(f"Kv needs 6 entries (surge, sway, heave, roll, pitch, yaw), got {len(value)}")
+        return value
+
+
+class ReferenceConfig(_Strict):
+    """eta_o(t) (six expressions of t) and S(t) (diagonal: six expressions; or a 6x6 matrix)."""
+
+    eta_o: list[Expression]
+    scaling: Union[list[Expression], list[list[Expression]]] = Field(default_factory=lambda: [1.0] * 6)
+
+    @field_validator("eta_o")
+    @classmethod
+    def _eta_o(cls, value):
+        if len(value) != 6:
+            raise ValueError(f"eta_o needs 6 expressions [x y z phi theta psi], got {len(value)}")
+        problems = []
+        for i, entry in enumerate(value):
+            try:
+                _check_expression(entry, ("t",))
+            except ValueError as exc:
+                problems.append(f"[{i}] {exc}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return value
+
+    @field_validator("scaling")
+    @classmethod
+    def _scaling(cls, value):
+        rows = value if value and isinstance(value[0], list) else [value]
+        if isinstance(value[0], list) and (len(value) != 6 or any(len(r) != 6 for r in value)):
+            raise ValueError("a full scaling matrix must be 6x6")
+        if not isinstance(value[0], list) and len(value) != 6:
+            raise ValueError(f"scaling needs 6 diagonal entries, got {len(value)}")
+        problems = []
+        for row in rows:
+            for entry in row:
+                try:
+                    _check_expression(entry, ("t",))
+                except ValueError as exc:
+                    problems.append(str(exc))
+        if problems:
+            raise ValueError("; ".join(problems))
+        return value
+
+
+class InitialStateConfig(_Strict):
+    """eta(0) (constant expressions allowed, e.g. ``pi/18``) and v(0)."""
+
+    eta: list[Expression]
+    v: list[FiniteFloat] = Field(default_factory=lambda: [0.0] * 6)
+
+    @field_validator("eta")
+    @classmethod
+    def _eta(cls, value):
+        if len(value) != 6:
+            raise ValueError(f"eta needs 6 entries, got {len(value)}")
+        for i, entry in enumerate(value):
+            _check_expression(entry, ())
+        theta = _evaluate_constant(value[4])
+        if abs(math.cos(theta)) < math.cos(PITCH_LIMIT):
+            raise ValueError(
+                f"the initial pitch eta[4] = {theta:.6g} rad is at the Euler-angle singularity "
+                "theta = +-pi/2, where J2(eta) is singular; start away from +-90 deg"
+            )
+        return value
+
+    @field_validator("v")
+    @classmethod
+    def _v(cls, value):
+        if len(value) != 6:
+            raise ValueError(f"v needs 6 entries, got {len(value)}")
+        return value
+
+    def eta_values(self) -> np.ndarray:
+        return np.array([_evaluate_constant(e) for e in self.eta])
+
+
+class SanityConfig(_Strict):
+    """Bounds past which a run is declared divergent (and stopped)."""
+
+    max_position_error: PositiveFloat = 1e3   # m, |eta_1..3 - eta_o|
+    max_speed: PositiveFloat = 1e3            # m/s or rad/s, |v_i|
+    max_parameter: PositiveFloat = 1e8        # |theta_hat_i|
+
+
+class SimulationConfig(_Strict):
+    duration: PositiveFloat
+    integrator: Literal["rk4", "cvodes"] = "rk4"
+    step: PositiveFloat = 1e-3          # s, RK4 step
+    output_step: PositiveFloat = 0.01   # s, sampling of the saved results
+    rtol: PositiveFloat = 1e-8          # cvodes
+    atol: PositiveFloat = 1e-8          # cvodes
+    max_num_steps: Annotated[int, Field(gt=0)] = 10_000_000   # cvodes, per output interval
+    chunk: PositiveFloat = 1.0          # s of simulated time per call into C
+    sanity: SanityConfig = Field(default_factory=SanityConfig)
+
+    @model_validator(mode="after")
+    def _steps(self):
+        if self.integrator == "rk4":
+            ratio = self.output_step / self.step
+            if abs(ratio - round(ratio)) > 1e-9 * ratio:
+                raise ValueError(f"output_step ({self.output_step}) must be a multiple of step ({self.step})")
+        if self.output_step > self.duration:
+            raise ValueError(f"output_step ({self.output_step}) exceeds duration ({self.duration})")
+        return self
+
+
+class MetricsConfig(_Strict):
+    #: distance-like tolerance for "inside": f_i <= entry_tolerance * |grad f_i| (m or rad)
+    entry_tolerance: PositiveFloat = 1e-3
+
+
+class PipeConfig(_Strict):
+    """A pipe of two diameters joined at x = joint_x, for plots and the clearance metric."""
+
+    large_diameter: PositiveFloat
+    small_diameter: PositiveFloat
+    joint_x: FiniteFloat
+    center: list[FiniteFloat] = Field(default_factory=lambda: [-2.0, 3.0])  # (y, z) of the axis
+    x_start: FiniteFloat = 8.0
+    x_end: FiniteFloat = -2.0
+
+
+class PlotConfig(_Strict):
+    instants: list[FiniteFloat] = Field(default_factory=list)
+    error_window: PositiveFloat | None = None   # s shown in the error plots (paper: 20 s)
+    pdf: bool = False
+
+
+class Config(_Strict):
+    """A whole experiment."""
+
+    name: str = "experiment"
+    description: str = ""
+    vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
+    adaptation: AdaptationConfig = Field(default_factory=AdaptationConfig)
+    controller: ControllerConfig
+    reference: ReferenceConfig
+    regions: list[RegionConfig] = Field(min_length=1)
+    initial_state: InitialStateConfig
+    simulation: SimulationConfig
+    metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    pipe: PipeConfig | None = None
+    plots: PlotConfig = Field(default_factory=PlotConfig)
+
+    @model_validator(mode="after")
+    def _cross_checks(self):
+        problems = []
+        unknown = [n for n in self.adaptation.parameters if n not in self.vehicle.parameters]
+        if unknown:
+            problems.append(f"adaptation.parameters: {unknown} are not vehicle parameters "
+                            f"(known: {sorted(self.vehicle.parameters)})")
+        if len(set(self.adaptation.parameters)) != len(self.adaptation.parameters):
+            problems.append("adaptation.parameters: a parameter is named twice")
+        gain = self.adaptation.gain
+        if isinstance(gain, list) and len(gain) not in (1, len(self.adaptation.parameters)):
+            problems.append(f"adaptation.gain: needs {len(self.adaptation.parameters)} entries "
+                            f"(one per adapted parameter) or one number, got {len(gain)}")
+        est = self.adaptation.initial_estimate
+        if isinstance(est, dict):
+            extra = [n for n in est if n not in self.adaptation.parameters]
+            if extra:
+                problems.append(f"adaptation.initial_estimate: {extra} are not adapted parameters")
+        problems += _check_scaling(self.reference.scaling, self.simulation.duration)
+        if problems:
+            raise ValueError(" | ".join(problems))
+        return self
+
+
+def _check_scaling(scaling, duration: float) -> list[str]:
+    """S(t) must be nonsingular over the whole run (sampled finely)."""
+    t = ca.SX.sym("t")
+    full = isinstance(scaling[0], list)
+    rows = scaling if full else [[e if i == j else 0.0 for j in range(6)] for i, e in enumerate(scaling)]
+    S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": t}) for e in row]) for row in rows])
+    fn = ca.Function("S", [t], [S])
+    times = np.linspace(0.0, duration, 2001)
+    values = np.array(fn.map(times.size)(times)).reshape(6, times.size, 6).transpose(1, 0, 2)
+    for ti, Si in zip(times, values):
+        if not np.all(np.isfinite(Si)):
+            return [f"reference.scaling: S(t) is not finite at t = {ti:.4g} s"]
+        sv = np.linalg.svd(Si, compute_uv=False)
+        if sv[-1] <= 1e-9 * max(sv[0], 1.0):
+            return [f"reference.scaling: S(t) is singular at t = {ti:.4g} s (smallest singular value "
+                    f"{sv[-1]:.3g}); eq. (5) needs S(t) nonsingular over the whole run 0..{duration} s"]
+    return []
+
+
+def _key_path(loc: tuple) -> str:
+    parts: list[str] = []
+    for i, item in enumerate(loc):
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif i > 0 and isinstance(loc[i - 1], int) and item in REGION_TYPES:
+            continue  # the discriminator tag pydantic inserts for tagged unions
+        else:
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts)
+
+
+def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
+    """(key path, reason) for each problem in a pydantic ValidationError."""
+    problems = []
+    for item in error.errors():
+        message = item["msg"]
+        for prefix in ("Value error, ", "Assertion failed, "):
+            if message.startswith(prefix):
+                message = message[len(prefix):]
+        path = _key_path(item["loc"])
+        if item["type"] == "extra_forbidden":
+            message = "unknown key (check its spelling and the documented schema)"
+        elif item["type"] == "missing":
+            message = "required value is missing"
+        elif item["type"] == "union_tag_invalid":
+            message = f"unknown region type; use one of {', '.join(REGION_TYPES)}"
+        elif item["type"] == "union_tag_not_found":
+            message = f"region needs a 'type' ({', '.join(REGION_TYPES)})"
+        # model-level cross checks come joined with ' | ' and carry their own paths
+        for part in message.split(" | "):
+            if path == "" and ": " in part and part.split(": ", 1)[0].replace(".", "").replace("_", "").isalnum():
+                sub, reason = part.split(": ", 1)
+                problems.append((sub, reason))
+            else:
+                problems.append((path, part))
+    return problems
+
+
+def load_config(source: str | Path | dict | Config) -> Config:
+    """Load and validate a config from a YAML file, a YAML string's dict, or a dict.
+
+    Raises
+    ------
+    ConfigError
+        Listing every problem with its key path.
+    """
+    if isinstance(source, Config):
+        return source
+    name = None
+    if isinstance(source, (str, Path)):
+        path = Path(source)
+        name = str(path)
+        if not path.is_file():
+            raise ConfigError([("", f"no such config file: {path}")], name)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ConfigError([("", f"not valid YAML: {exc}")], name) from None
+    else:
+        data = source
+    if not isinstance(data, dict):
+        raise ConfigError([("", "the config must be a mapping of keys to values")], name)
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc), name) from None

@@ -1,0 +1,230 @@
+"""Assemble the symbolic closed loop from a config: ``rt.build(cfg)``.
+
+Data flows one way: config -> model, regions, reference -> control law
+expressions -> named ``casadi.Function`` objects, built once and called (or
+compiled, see :mod:`regiontrack.codegen`) many times.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import regions as rg
+from .config import Config, ConfigError, load_config
+from .controller import ControlLaw, Gains, build_control_law, time_derivative
+from .expressions import parse_expression
+from .kinematics import jacobian, pitch_singularity_margin
+from .model import VehicleModel
+from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
+
+__all__ = ["System", "build", "make_region"]
+
+
+def make_region(cfg) -> rg.Region:
+    """A :class:`regiontrack.regions.Region` from its validated config entry."""
+    kind = cfg.type
+    if kind == "box":
+        return rg.Box(cfg.coordinates, cfg.half_widths, cfg.kp, cfg.center)
+    if kind == "sphere":
+        return rg.Sphere(cfg.radius, cfg.kp, cfg.coordinates, cfg.center)
+    if kind == "ellipsoid":
+        return rg.Ellipsoid(cfg.semi_axes, cfg.kp, cfg.coordinates, cfg.center)
+    if kind == "cylinder":
+        return rg.Cylinder(cfg.axis, cfg.radius, cfg.kp, cfg.center)
+    if kind == "depth_band":
+        return rg.DepthBand(cfg.z_min, cfg.z_max, cfg.kp)
+    if kind == "half_space":
+        return rg.HalfSpace(dict(cfg.normal), cfg.offset, cfg.kp)
+    if kind == "intersection":
+        return rg.Intersection([make_region(r) for r in cfg.regions])
+    raise ValueError(f"unknown region type {kind!r}")  # pragma: no cover - the schema forbids it
+
+
+def _interior_point(regions: list[rg.Region]) -> np.ndarray | None:
+    """A point strictly inside all region functions, or None (epigraph search)."""
+    from scipy.optimize import minimize
+
+    d = ca.SX.sym("d", 6)
+    f = ca.vertcat(*[fi for r in regions for fi in r.functions(d)])
+    f_fn = ca.Function("f", [d], [f, ca.jacobian(f, d)])
+    n = f.numel()
+
+    def objective(z):
+        return z[6], np.r_[np.zeros(6), 1.0]
+
+    def constraint(z):  # gamma - f_i(d) >= 0
+        return z[6] - np.array(f_fn(z[:6])[0]).ravel()
+
+    def constraint_jac(z):
+        J = np.array(f_fn(z[:6])[1])
+        return np.hstack([-J, np.ones((n, 1))])
+
+    z0 = np.r_[np.zeros(6), float(np.max(np.array(f_fn(np.zeros(6))[0]))) + 1.0]
+    result = minimize(objective, z0, jac=True, method="SLSQP",
+                      constraints=[{"type": "ineq", "fun": constraint, "jac": constraint_jac}],
+                      bounds=[(-1e3, 1e3)] * 6 + [(None, None)], options={"maxiter": 200})
+    values = np.array(f_fn(result.x[:6])[0]).ravel()
+    return result.x[:6] if np.all(values < 0) else None
+
+
+@dataclass
+class System:
+    """The built closed loop: named CasADi Functions plus the data a runner needs.
+
+    Functions (named inputs -> named outputs):
+    - ``dynamics``: eta, v, tau, theta -> eta_dot, v_dot (eqs. 1-2, theta = adapted parameters)
+    - ``regressor``: eta, v, vr, vr_dot -> Yd, y0 (eq. 16)
+    - ``controller``: t, eta, v, theta_hat -> tau, theta_hat_dot, s, vr, vr_dot, dxi, f, eta_o, P
+    - ``closed_loop``: t, x -> x_dot with x = [eta; v; theta_hat] and the true plant
+    - ``lyapunov``: t, x -> V, V_dot_bound (eqs. 20, 22)
+    - ``monitor``: t, x -> pitch_margin, grad_f (diagnostics of the Euler form and regions)
+    """
+
+    config: Config
+    model: VehicleModel
+    regions: list[rg.Region]
+    split: ParameterSplit
+    law: ControlLaw
+    gains: Gains
+    dynamics: ca.Function
+    regressor: ca.Function
+    controller: ca.Function
+    closed_loop: ca.Function
+    lyapunov: ca.Function
+    monitor: ca.Function
+    x0: np.ndarray
+    theta_hat0: np.ndarray
+    build_seconds: float = 0.0
+    region_gains: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def parameter_names(self) -> list[str]:
+        return list(self.split.names)
+
+    @property
+    def theta_true(self) -> np.ndarray:
+        return self.split.true_values.copy()
+
+    @property
+    def n_theta(self) -> int:
+        return len(self.split.names)
+
+    @property
+    def nx(self) -> int:
+        return 12 + self.n_theta
+
+    @property
+    def n_regions(self) -> int:
+        return int(self.law.f.numel())
+
+    def functions(self) -> list[ca.Function]:
+        """All functions, e.g. for code generation."""
+        return [self.dynamics, self.regressor, self.controller, self.closed_loop, self.lyapunov, self.monitor]
+
+
+def _gain_vector(gain, n: int) -> np.ndarray:
+    return np.broadcast_to(np.atleast_1d(np.asarray(gain, dtype=float)), (n,)).copy()
+
+
+def build(cfg) -> System:
+    """Build the symbolic closed loop of a config (a path, a dict or a :class:`Config`).
+
+    Raises
+    ------
+    ConfigError
+        For problems that need the built expressions to detect: a parameter
+        set that makes the dynamics nonlinear in theta, regions with no
+        common interior.
+    """
+    start = time.perf_counter()
+    cfg = load_config(cfg)
+    model = VehicleModel(cfg.vehicle.parameters, cfg.vehicle.structure.model_dump())
+    try:
+        split = split_parameters(model, cfg.adaptation.parameters)
+    except ValueError as exc:
+        raise ConfigError([("adaptation.parameters", str(exc))]) from None
+    regions = [make_region(r) for r in cfg.regions]
+    if _interior_point(regions) is None:
+        raise ConfigError([("regions", "the regions have no common interior: no point satisfies all "
+                                       "f_i < 0 at once (check centers, widths and half-spaces)")])
+
+    t = ca.SX.sym("t")
+    eta_o = ca.vertcat(*[parse_expression(e, {"t": t}) for e in cfg.reference.eta_o])
+    scaling = cfg.reference.scaling
+    if isinstance(scaling[0], list):
+        S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": t}) for e in row]) for row in scaling])
+    else:
+        S = ca.diag(ca.vertcat(*[parse_expression(e, {"t": t}) for e in scaling]))
+    n_theta = len(split.names)
+    gains = Gains(
+        Kv=np.diag(cfg.controller.Kv),
+        Ld=np.diag(_gain_vector(cfg.adaptation.gain, n_theta)),
+        alpha=float(cfg.controller.alpha),
+    )
+    try:
+        law = build_control_law(model, split, regions, eta_o, S, t, gains)
+    except NonlinearParametrizationError as exc:
+        raise ConfigError([("adaptation.parameters", str(exc))]) from None
+
+    eta, v, theta_hat = law.eta, law.v, law.theta_hat
+    tau_sym = ca.SX.sym("tau", 6)
+    eta_dot_plant, v_dot_plant = model.forward_dynamics(split.full, eta, v, tau_sym)
+    dynamics = ca.Function("dynamics", [eta, v, tau_sym, split.theta], [eta_dot_plant, v_dot_plant],
+                           ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
+
+    vr_sym, ar_sym = ca.SX.sym("vr", 6), ca.SX.sym("vr_dot", 6)
+    from .parameters import regressor as make_regressor
+    Yd_sym, y0_sym = make_regressor(model.inverse_dynamics(split.full, eta, v, vr_sym, ar_sym), split)
+    regressor = ca.Function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
+                            ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
+
+    controller = ca.Function(
+        "controller", [t, eta, v, theta_hat],
+        [law.tau, law.theta_hat_dot, law.sliding, law.reference_velocity, law.reference_acceleration,
+         law.region_error, law.f, law.eta_o, law.potential],
+        ["t", "eta", "v", "theta_hat"],
+        ["tau", "theta_hat_dot", "s", "vr", "vr_dot", "dxi", "f", "eta_o", "P"],
+    )
+
+    # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat])
+    p_true = ca.DM(model.parameter_values)
+    eta_dot, v_dot = model.forward_dynamics(p_true, eta, v, law.tau)
+    x = ca.vertcat(eta, v, theta_hat)
+    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot)
+    closed_loop = ca.Function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
+
+    # eq. (20) with the true M and theta_d, and the right side of eq. (22)
+    M_true = model.mass_matrix(p_true)
+    D_true = model.damping_matrix(p_true, v)
+    s = law.sliding
+    d_theta = theta_hat - ca.DM(split.true_values)
+    Ld_inv = ca.DM(np.linalg.inv(gains.Ld)) if n_theta else ca.DM(0, 0)
+    V = 0.5 * s.T @ M_true @ s + law.potential + 0.5 * d_theta.T @ Ld_inv @ d_theta
+    V_dot_bound = (-s.T @ ca.DM(gains.Kv) @ s - s.T @ D_true @ s
+                   - gains.alpha * law.region_error.T @ law.region_error)
+    lyapunov = ca.Function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
+    monitor = ca.Function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
+                          ["t", "x"], ["pitch_margin", "grad_f"])
+
+    eta0 = cfg.initial_state.eta_values()
+    theta_hat0 = _initial_estimate(cfg, split)
+    x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0])
+
+    return System(
+        config=cfg, model=model, regions=regions, split=split, law=law, gains=gains,
+        dynamics=dynamics, regressor=regressor, controller=controller, closed_loop=closed_loop,
+        lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
+        build_seconds=time.perf_counter() - start,
+        region_gains=np.array([k for r in regions for k in r.gains()]),
+    )
+
+
+def _initial_estimate(cfg: Config, split: ParameterSplit) -> np.ndarray:
+    est = cfg.adaptation.initial_estimate
+    if isinstance(est, dict):
+        return np.array([est.get(n, v) for n, v in zip(split.names, split.true_values)], dtype=float)
+    return float(est) * split.true_values
