@@ -9,6 +9,7 @@ run saves for reproducibility.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -16,6 +17,7 @@ import casadi as ca
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from scipy.optimize import brentq, minimize_scalar
 
 from .expressions import ExpressionError, parse_expression
 from .kinematics import PITCH_LIMIT
@@ -112,7 +114,7 @@ class VehicleConfig(_Strict):
                 except ValueError as exc:
                     problems.append(f"structure.{key}[{i}]: {exc}")
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ValueError(" | ".join(problems))
         return self
 
 
@@ -127,7 +129,8 @@ class AdaptationConfig(_Strict):
 
 # --------------------------------------------------------------------------- regions
 class _RegionBase(_Strict):
-    pass
+    #: optional: f value beyond which the potential grows linearly (bounded-gradient shape)
+    potential_limit: PositiveFloat | None = None
 
 
 class BoxConfig(_RegionBase):
@@ -257,7 +260,7 @@ class ReferenceConfig(_Strict):
             except ValueError as exc:
                 problems.append(f"[{i}] {exc}")
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ValueError(" | ".join(problems))
         return value
 
     @field_validator("scaling")
@@ -269,14 +272,15 @@ class ReferenceConfig(_Strict):
         if not isinstance(value[0], list) and len(value) != 6:
             raise ValueError(f"scaling needs 6 diagonal entries, got {len(value)}")
         problems = []
-        for row in rows:
-            for entry in row:
+        for i, row in enumerate(rows):
+            for j, entry in enumerate(row):
                 try:
                     _check_expression(entry, ("t",))
                 except ValueError as exc:
-                    problems.append(str(exc))
+                    where = f"[{i}][{j}]" if isinstance(value[0], list) else f"[{j}]"
+                    problems.append(f"{where} {exc}")
         if problems:
-            raise ValueError("; ".join(problems))
+            raise ValueError(" | ".join(problems))
         return value
 
 
@@ -292,11 +296,14 @@ class InitialStateConfig(_Strict):
         if len(value) != 6:
             raise ValueError(f"eta needs 6 entries, got {len(value)}")
         for i, entry in enumerate(value):
-            _check_expression(entry, ())
+            try:
+                _check_expression(entry, ())
+            except ValueError as exc:
+                raise ValueError(f"[{i}] {exc}") from None
         theta = _evaluate_constant(value[4])
         if abs(math.cos(theta)) < math.cos(PITCH_LIMIT):
             raise ValueError(
-                f"the initial pitch eta[4] = {theta:.6g} rad is at the Euler-angle singularity "
+                f"[4] the initial pitch eta[4] = {theta:.6g} rad is at the Euler-angle singularity "
                 "theta = +-pi/2, where J2(eta) is singular; start away from +-90 deg"
             )
         return value
@@ -328,11 +335,15 @@ class SimulationConfig(_Strict):
     rtol: PositiveFloat = 1e-8          # cvodes
     atol: PositiveFloat = 1e-8          # cvodes
     max_num_steps: Annotated[int, Field(gt=0)] = 10_000_000   # cvodes, per output interval
-    chunk: PositiveFloat = 1.0          # s of simulated time per call into C
+    #: s of simulated time per call into C (default: 1 s for rk4, 5 s for cvodes, whose BDF
+    #: history restarts at every chunk)
+    chunk: PositiveFloat | None = None
     sanity: SanityConfig = Field(default_factory=SanityConfig)
 
     @model_validator(mode="after")
     def _steps(self):
+        if self.chunk is None:
+            self.chunk = 1.0 if self.integrator == "rk4" else 5.0
         if self.integrator == "rk4":
             ratio = self.output_step / self.step
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
@@ -413,14 +424,69 @@ def _check_scaling(scaling, duration: float) -> list[str]:
     fn = ca.Function("S", [t], [S])
     times = np.linspace(0.0, duration, 2001)
     values = np.array(fn.map(times.size)(times)).reshape(6, times.size, 6).transpose(1, 0, 2)
-    for ti, Si in zip(times, values):
+
+    def singular(ti, smallest):
+        return [f"reference.scaling: S(t) is singular at t = {ti:.4g} s (smallest singular value "
+                f"{smallest:.3g}); eq. (5) needs S(t) nonsingular over the whole run 0..{duration} s"]
+
+    def relative_smallest(Si):
+        sv = np.linalg.svd(Si, compute_uv=False)
+        return sv[-1] / max(sv[0], 1.0), sv[-1]
+
+    sigma = np.empty(times.size)
+    det = np.empty(times.size)
+    for k, (ti, Si) in enumerate(zip(times, values)):
         if not np.all(np.isfinite(Si)):
             return [f"reference.scaling: S(t) is not finite at t = {ti:.4g} s"]
-        sv = np.linalg.svd(Si, compute_uv=False)
-        if sv[-1] <= 1e-9 * max(sv[0], 1.0):
-            return [f"reference.scaling: S(t) is singular at t = {ti:.4g} s (smallest singular value "
-                    f"{sv[-1]:.3g}); eq. (5) needs S(t) nonsingular over the whole run 0..{duration} s"]
+        sigma[k], smallest = relative_smallest(Si)
+        if sigma[k] <= 1e-9:
+            return singular(ti, smallest)
+        det[k] = np.linalg.det(Si)
+    # S(t) can pass through a singularity between two samples (e.g. 1 - 0.1 t at t = 10):
+    # det S changes sign there, or the smallest singular value dips; refine each grid minimum.
+    flips = np.nonzero(np.sign(det[:-1]) != np.sign(det[1:]))[0]
+    if flips.size:
+        a, b = times[flips[0]], times[flips[0] + 1]
+        root = brentq(lambda s: np.linalg.det(np.array(fn(s))), a, b)
+        return singular(root, relative_smallest(np.array(fn(root)))[1])
+    n = times.size
+    for k in range(n):
+        left = sigma[k - 1] if k > 0 else np.inf
+        right = sigma[k + 1] if k < n - 1 else np.inf
+        if (sigma[k] < left and sigma[k] <= right) or (k == 0 and sigma[0] < right):
+            res = minimize_scalar(lambda s: relative_smallest(np.array(fn(s)))[0], method="bounded",
+                                  bounds=(times[max(k - 1, 0)], times[min(k + 1, n - 1)]),
+                                  options={"xatol": 1e-12})
+            if res.fun <= 1e-9:
+                return singular(res.x, relative_smallest(np.array(fn(res.x)))[1])
     return []
+
+
+def _is_union_tag(item) -> bool:
+    return isinstance(item, str) and (item in ("float", "str") or "[" in item or item.startswith("constrained-"))
+
+
+def _union_noise(errors: list[dict]) -> set[int]:
+    """Indices of 'wrong type' errors from a union member when another member of the same
+    union reports a specific problem (e.g. kp: [700, -1] is not 'a valid number', but its
+    [1] must be > 0: only the second is worth reporting)."""
+    def split(loc):
+        for i, item in enumerate(loc):
+            if _is_union_tag(item):
+                return loc[:i], item
+        return None, None
+
+    noise = set()
+    for i, a in enumerate(errors):
+        prefix, tag = split(a["loc"])
+        if prefix is None or not a["type"].endswith("_type"):
+            continue
+        for b in errors:
+            p2, t2 = split(b["loc"])
+            if p2 == prefix and t2 != tag and not b["type"].endswith("_type"):
+                noise.add(i)
+                break
+    return noise
 
 
 def _key_path(loc: tuple) -> str:
@@ -430,15 +496,26 @@ def _key_path(loc: tuple) -> str:
             parts.append(f"[{item}]")
         elif i > 0 and isinstance(loc[i - 1], int) and item in REGION_TYPES:
             continue  # the discriminator tag pydantic inserts for tagged unions
+        elif _is_union_tag(item):
+            continue  # the member tag pydantic inserts for plain unions ('float', 'list[...]')
         else:
             parts.append(("." if parts else "") + str(item))
     return "".join(parts)
 
 
+_SUBPATH = re.compile(
+    r"^(?:(?P<index>(?:\[\d+\])+) |(?P<key>[A-Za-z_]\w*(?:\[\d+\])*(?:\.[A-Za-z_]\w*(?:\[\d+\])*)*): )"
+    r"(?P<reason>.*)$", re.S)
+
+
 def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
     """(key path, reason) for each problem in a pydantic ValidationError."""
     problems = []
-    for item in error.errors():
+    errors = error.errors()
+    noise = _union_noise(errors)
+    for index, item in enumerate(errors):
+        if index in noise:
+            continue
         message = item["msg"]
         for prefix in ("Value error, ", "Assertion failed, "):
             if message.startswith(prefix):
@@ -457,6 +534,10 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
             if path == "" and ": " in part and part.split(": ", 1)[0].replace(".", "").replace("_", "").isalnum():
                 sub, reason = part.split(": ", 1)
                 problems.append((sub, reason))
+            elif (m := _SUBPATH.match(part)) and path:
+                # a per-entry problem of a list/model validator: '[2] reason' or 'structure.mass[0]: reason'
+                sub = m.group("index") or "." + m.group("key")
+                problems.append((path + sub, m.group("reason")))
             else:
                 problems.append((path, part))
     return problems

@@ -113,8 +113,15 @@ def build_control_law(
     f, grad_f = ca.substitute([f_of_d, grad_of_d], [d], [d_eta_scaled])
 
     positive = ca.fmax(0, f)
-    region_error = grad_f.T @ (kp * positive)            # eq. (10)
-    potential = 0.5 * ca.sum1(kp * positive**2)          # eq. (8)
+    limits = [x for region in regions for x in region.limits()]
+    if all(np.isinf(limits)):
+        active = positive
+        potential = 0.5 * ca.sum1(kp * positive**2)                     # eq. (8)
+    else:  # bounded-gradient shape: quadratic in f up to the limit, linear beyond (still C^1)
+        limit = ca.DM([x if np.isfinite(x) else 1e300 for x in limits])
+        active = ca.fmin(positive, limit)
+        potential = 0.5 * ca.sum1(kp * (active**2 + 2 * limit * ca.fmax(0, f - limit)))
+    region_error = grad_f.T @ (kp * active)                             # eq. (10)
 
     J = jacobian(eta)
     J_inv = jacobian_inverse(eta)

@@ -49,9 +49,15 @@ def _as_list(value, n, what):
 
 
 class Region:
-    """Base class: a region is a list of scalar functions of dEtaS with gains."""
+    """Base class: a region is a list of scalar functions of dEtaS with gains.
+
+    ``potential_limit`` (optional, per region) selects the bounded-gradient
+    potential: P_i = k_pi/2 max(0, f_i)^2 up to f_i = limit and linear beyond
+    (C^1), so dXi uses min(max(0, f_i), limit) instead of max(0, f_i).
+    """
 
     kp: list[float]
+    potential_limit: float | None = None
 
     def functions(self, d: ca.SX) -> list[ca.SX]:  # pragma: no cover - interface
         """The f_i(dEtaS) of this region, each <= 0 inside."""
@@ -60,6 +66,11 @@ class Region:
     def gains(self) -> list[float]:
         """k_pi of each function, in the order of :meth:`functions`."""
         return list(self.kp)
+
+    def limits(self) -> list[float]:
+        """The potential limit of each function (inf: the paper's quadratic potential)."""
+        limit = float("inf") if self.potential_limit is None else float(self.potential_limit)
+        return [limit] * self.size
 
     @property
     def size(self) -> int:
@@ -198,3 +209,8 @@ class Intersection(Region):
 
     def gains(self):
         return [k for r in self.regions for k in r.gains()]
+
+    def limits(self):
+        if self.potential_limit is not None:
+            return [float(self.potential_limit)] * self.size
+        return [x for r in self.regions for x in r.limits()]

@@ -26,6 +26,12 @@ __all__ = ["System", "build", "make_region"]
 
 def make_region(cfg) -> rg.Region:
     """A :class:`regiontrack.regions.Region` from its validated config entry."""
+    region = _make_region_shape(cfg)
+    region.potential_limit = cfg.potential_limit
+    return region
+
+
+def _make_region_shape(cfg) -> rg.Region:
     kind = cfg.type
     if kind == "box":
         return rg.Box(cfg.coordinates, cfg.half_widths, cfg.kp, cfg.center)

@@ -1,0 +1,128 @@
+"""The ``regiontrack`` command line: run, validate, codegen.
+
+Exit status: 0 success, 1 a run that diverged or failed (results kept),
+2 a bad config or bad arguments (a message naming the key, no traceback),
+130 interrupted (results kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .config import ConfigError, load_config
+
+EPILOG = """\
+examples:
+  regiontrack run configs/cube.yaml                 # results in results/cube/
+  regiontrack run configs/paper_pipe.yaml --out out/pipe --pdf
+  regiontrack validate configs/my_experiment.yaml   # list every problem at once
+  regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
+
+A config is YAML: vehicle parameters, adapted parameters, gains, the moving
+reference eta_o(t) and scaling S(t) as expressions of t, a list of regions,
+the initial state and the integrator. See configs/*.yaml (every key commented)
+and README.md.
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="regiontrack",
+        description="Adaptive region tracking control for AUVs (Li, Hou & Cheah, ICARCV 2010) "
+                    "with CasADi-generated, compiled C.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"regiontrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", help="simulate a config; write results, metrics and figures",
+                         description="Simulate CONFIG and write results.npz, metrics.json, "
+                                     "config.resolved.yaml and PNG figures to --out.")
+    run.add_argument("config", help="YAML experiment file")
+    run.add_argument("--out", help="output folder (default: results/<config name>)")
+    run.add_argument("--pdf", action="store_true", help="also write PDF figures")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument("--cache-dir", help="compiled-C cache (default: ~/.cache/regiontrack or $REGIONTRACK_CACHE)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+
+    val = sub.add_parser("validate", help="check a config and report every problem at once")
+    val.add_argument("config")
+
+    gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
+    gen.add_argument("config")
+    gen.add_argument("--out", required=True, help="folder to write")
+    gen.add_argument("--precision", choices=["double", "float"], default="double")
+    gen.add_argument("--target", choices=["host", "cortex-m4f"], default="host")
+    return parser
+
+
+def _report_config_error(exc: ConfigError) -> int:
+    print(f"error: {exc}", file=sys.stderr)
+    return 2
+
+
+def _summary(metrics: dict) -> str:
+    lines = [f"status: {metrics['status']}  simulated {metrics['simulated_s']:.3g} s"]
+    tol = metrics["entry_tolerance"]
+    for label, m in metrics["region_functions"].items():
+        settle = "never" if m["settle_s"] is None else f"{m['settle_s']:.2f} s"
+        lines.append(f"  {label:24s} inside (tol {tol:g}) from {settle}")
+    peak = metrics["peak_abs_tau"]
+    lines.append("  peak |tau|: " + ", ".join(f"{k} {v:.3g}" for k, v in peak.items()))
+    lines.append(f"  peak speed {metrics['peak_speed_m_s']:.3g} m/s;  V non-increasing: "
+                 f"{metrics['lyapunov']['non_increasing']}")
+    if "pipe_clearance" in metrics:
+        c = metrics["pipe_clearance"]
+        lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.1f} s")
+    w = metrics["wall_time_s"]
+    lines.append(f"  wall time: build {w.get('build', 0):.2f} s, compile {w.get('compile', 0):.2f} s "
+                 f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        if args.command == "validate":
+            config = load_config(args.config)
+            from .system import build
+
+            build(config)  # the checks that need the expressions (linearity, region interior)
+            print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
+                  f"integrator {config.simulation.integrator})")
+            return 0
+        if args.command == "run":
+            from .experiment import run_experiment
+
+            config = load_config(args.config)
+            out = Path(args.out) if args.out else Path("results") / config.name
+            result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
+                                    cache_dir=args.cache_dir, progress=False if args.quiet else None)
+            if not args.quiet:
+                print(_summary(result.metrics))
+                print(f"wrote {out}/results.npz, metrics.json, config.resolved.yaml"
+                      + (f" and {len(result.figures)} figures" if result.figures else ""))
+            status = result.results.status
+            if status != "completed":
+                print(f"{status}: {result.results.message}", file=sys.stderr)
+                return 130 if status == "interrupted" else 1
+            return 0
+        if args.command == "codegen":
+            from .embedded import export_controller
+
+            report = export_controller(args.config, args.out, precision=args.precision, target=args.target)
+            print(report)
+            return 0
+    except ConfigError as exc:
+        return _report_config_error(exc)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    return 2

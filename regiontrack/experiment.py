@@ -1,0 +1,65 @@
+"""One experiment end to end: config -> build -> compile -> simulate -> results, metrics, figures.
+
+Everything is written to the output folder atomically, and results are
+saved whatever the run's outcome (completed, diverged, interrupted), so a
+failed or stopped run keeps what it had computed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from . import __version__
+from .config import Config, load_config
+from .metrics import compute_metrics
+from .simulation import Results, Simulator
+from .system import build
+
+__all__ = ["ExperimentOutput", "run_experiment", "write_text_atomically"]
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+@dataclass
+class ExperimentOutput:
+    config: Config
+    results: Results
+    metrics: dict
+    out_dir: Path
+    figures: list[Path]
+
+
+def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
+                   cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
+    """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures."""
+    config = load_config(config)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
+    write_text_atomically(out_dir / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
+    system = build(config)
+    simulator = Simulator(system, cache_dir=cache_dir, progress=progress)
+    results = simulator.run()
+    results.save(out_dir / "results.npz")
+    figures = []
+    if plots:
+        from .plotting import save_figures
+
+        start = time.perf_counter()
+        figures = save_figures(config, results, system.theta_true, out_dir, pdf=pdf or config.plots.pdf)
+        results.timings["plots"] = time.perf_counter() - start
+    metrics = compute_metrics(config, results)
+    metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
+    metrics["regiontrack_version"] = __version__
+    write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2))
+    return ExperimentOutput(config, results, metrics, out_dir, figures)

@@ -1,0 +1,143 @@
+"""Metrics of a run: time to enter the region, effort, peaks, the Lyapunov check.
+
+Convergence to a region is asymptotic to its boundary, so "inside" is
+measured with a stated tolerance delta (``metrics.entry_tolerance``, in m or
+rad): a sample counts as inside region function i when
+f_i <= delta * |grad f_i|, i.e. when it is within about delta of the
+boundary (for a box coordinate: |d_j| <= b_j + delta).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import Config
+from .regions import COORDINATES
+from .simulation import Results
+
+__all__ = ["region_labels", "compute_metrics", "pipe_clearance", "entry_times"]
+
+
+def region_labels(config: Config) -> list[str]:
+    """A readable label per region function, in the order of f."""
+    labels = []
+
+    def walk(entries, prefix):
+        for i, r in enumerate(entries):
+            path = f"{prefix}[{i}]"
+            if r.type == "box":
+                labels.extend(f"{path}.{c}" for c in r.coordinates)
+            elif r.type == "intersection":
+                walk(r.regions, f"{path}.regions")
+            else:
+                labels.append(f"{path} ({r.type})")
+
+    walk(config.regions, "regions")
+    return labels
+
+
+def entry_times(t: np.ndarray, inside: np.ndarray) -> tuple[float | None, float | None, float | None]:
+    """(first entry, settle time, fraction of time inside after first entry) of one flag series.
+
+    The settle time is the start of the final stretch inside that lasts to the
+    end of the run (None if the run ends outside).
+    """
+    if not inside.any():
+        return None, None, None
+    first = int(np.argmax(inside))
+    if inside[-1]:
+        outside = np.flatnonzero(~inside)
+        settle = float(t[outside[-1] + 1]) if outside.size else float(t[0])
+    else:
+        settle = None
+    dt = np.diff(t[first:])
+    flags = inside[first:-1].astype(float)
+    fraction = float(np.sum(dt * flags) / np.sum(dt)) if dt.size and np.sum(dt) > 0 else 1.0
+    return float(t[first]), settle, fraction
+
+
+def pipe_clearance(config: Config, eta: np.ndarray) -> np.ndarray | None:
+    """Signed distance from ODIN's hull to the pipe wall (m) per sample; None without a pipe.
+
+    The pipe's axis runs along x through ``pipe.center`` (y, z): radius
+    R_L = large_diameter/2 for x >= joint_x, R_s = small_diameter/2 for x < joint_x,
+    joined by a flat step at x = joint_x.  In the (x, radial) half-plane the
+    wall is three segments; the clearance is the distance from the vehicle's
+    centre to the nearest one minus the hull radius, negative when the hull
+    cuts the wall.
+    """
+    pipe = config.pipe
+    if pipe is None:
+        return None
+    x = eta[:, 0]
+    r = np.hypot(eta[:, 1] - pipe.center[0], eta[:, 2] - pipe.center[1])
+    big, small, xj = pipe.large_diameter / 2, pipe.small_diameter / 2, pipe.joint_x
+    to_big = np.hypot(np.minimum(x - xj, 0.0), r - big)            # r = R_L, x >= xj
+    to_small = np.hypot(np.maximum(x - xj, 0.0), r - small)        # r = R_s, x <= xj
+    to_step = np.hypot(x - xj, np.clip(r, small, big) - r)          # x = xj, R_s <= r <= R_L
+    distance = np.minimum(np.minimum(to_big, to_small), to_step)
+    inside = np.where(x >= xj, r < big, r < small)
+    return np.where(inside, distance, -distance) - config.vehicle.hull_radius
+
+
+def _integral(t, y):
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def compute_metrics(config: Config, results: Results) -> dict:
+    """The metrics of ``metrics.json`` (plain Python types)."""
+    t, out = results.t, results.outputs
+    labels = region_labels(config)
+    per_function = {}
+    for i, label in enumerate(labels):
+        first, settle, fraction = entry_times(t, results.inside[:, i])
+        per_function[label] = {
+            "first_entry_s": first,
+            "settle_s": settle,
+            "fraction_inside_after_entry": fraction,
+            "final_f": float(out["f"][-1, i]),
+        }
+    all_first, all_settle, all_fraction = entry_times(t, results.inside.all(axis=1))
+    tau = out["tau"]
+    V = out["V"].ravel()
+    increases = np.diff(V)
+    max_increase = float(increases.max()) if increases.size else 0.0
+    v_tolerance = 1e-6 * float(V[0]) + 1e-9
+    err = results.eta - out["eta_o"]
+    metrics = {
+        "status": results.status,
+        "message": results.message,
+        "simulated_s": float(t[-1]),
+        "samples": int(len(t)),
+        "entry_tolerance": results.entry_tolerance,
+        "entry_tolerance_meaning": "inside f_i when f_i <= tol * |grad f_i| (about tol m or rad past the boundary)",
+        "region_functions": per_function,
+        "all_inside": {"first_entry_s": all_first, "settle_s": all_settle,
+                       "fraction_inside_after_entry": all_fraction},
+        "peak_abs_tau": dict(zip(["X", "Y", "Z", "K", "M", "N"], map(float, np.abs(tau).max(axis=0)))),
+        "effort_integral_tau_squared": _integral(t, np.sum(tau**2, axis=1)),
+        "effort_integral_abs_tau": _integral(t, np.sum(np.abs(tau), axis=1)),
+        "peak_speed_m_s": float(np.linalg.norm(results.v[:, :3], axis=1).max()),
+        "peak_angular_rate_rad_s": float(np.linalg.norm(results.v[:, 3:], axis=1).max()),
+        "peak_reference_speed_m_s": float(np.linalg.norm(out["vr"][:, :3], axis=1).max()),
+        "final_error": dict(zip(COORDINATES, map(float, err[-1]))),
+        "final_theta_hat": dict(zip(results.parameter_names, map(float, results.theta_hat[-1]))),
+        "lyapunov": {
+            "V0": float(V[0]),
+            "V_final": float(V[-1]),
+            "max_increase": max_increase,
+            "tolerance": v_tolerance,
+            "non_increasing": bool(max_increase <= v_tolerance),
+            "note": "the plant has no disturbance and the true parameters, so V must not increase "
+                    "(eq. 22) up to integration error",
+        },
+        "wall_time_s": {k: float(v) for k, v in results.timings.items()},
+    }
+    clearance = pipe_clearance(config, results.eta)
+    if clearance is not None:
+        k = int(np.argmin(clearance))
+        metrics["pipe_clearance"] = {"min_m": float(clearance[k]), "at_s": float(t[k]),
+                                     "positive_throughout": bool(np.all(clearance > 0))}
+    return metrics

@@ -1,0 +1,377 @@
+"""Closed-loop simulation: compiled RK4 rollouts and a stiff CVODES integrator.
+
+The runner is thin: all arithmetic happens in generated, compiled C
+(:mod:`regiontrack.codegen`).  A run is split into chunks of simulated time
+(``simulation.chunk`` seconds); each chunk is one call into C that advances
+the state through all its RK4 steps (a ``fold`` of the step inside a
+``mapaccum`` over output samples), so Python is touched once per chunk, not
+once per step.  Between chunks the runner checks for divergence, updates the
+progress bar and can be interrupted with Ctrl-C without losing what was
+computed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .codegen import CompiledLibrary, compile_functions
+from .kinematics import PITCH_LIMIT
+from .regions import COORDINATES
+from .system import System
+
+__all__ = [
+    "rk4_step",
+    "rollout_function",
+    "output_function",
+    "Results",
+    "Simulator",
+    "simulate",
+    "state_names",
+]
+
+VELOCITY_NAMES = ("u", "v", "w", "p", "q", "r")
+
+
+def state_names(system: System) -> list[str]:
+    """Readable names of the components of x = [eta; v; theta_hat]."""
+    return ([f"eta[{i}] ({n})" for i, n in enumerate(COORDINATES)]
+            + [f"v[{i}] ({n})" for i, n in enumerate(VELOCITY_NAMES)]
+            + [f"theta_hat[{i}] ({n})" for i, n in enumerate(system.parameter_names)])
+
+
+# ----------------------------------------------------------------------------- functions
+def rk4_step(closed_loop: ca.Function, nx: int) -> ca.Function:
+    """One classical RK4 step of x' = closed_loop(t, x) on the augmented state [x; t].
+
+    Returns ``rk4_step(xt, h) -> xt_next``; carrying t in the state lets
+    ``fold``/``mapaccum`` repeat the step without a time grid.
+    """
+    xt = ca.MX.sym("xt", nx + 1)
+    h = ca.MX.sym("h")
+    x, t = xt[:nx], xt[nx]
+    k1 = closed_loop(t, x)
+    k2 = closed_loop(t + h / 2, x + h / 2 * k1)
+    k3 = closed_loop(t + h / 2, x + h / 2 * k2)
+    k4 = closed_loop(t + h, x + h * k3)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("rk4_step", [xt, h], [ca.vertcat(x_next, t + h)], ["xt", "h"], ["xt_next"])
+
+
+def rollout_function(step: ca.Function, steps_per_sample: int, samples: int, name: str = "rollout") -> ca.Function:
+    """``rollout(xt0, h) -> XT``: ``samples`` columns, each ``steps_per_sample`` RK4 steps apart."""
+    xt, h = step.mx_in(0), step.mx_in(1)
+    block = step.fold(steps_per_sample) if steps_per_sample > 1 else step
+    block = ca.Function("rk4_block", [xt, h], [block(xt, h)], ["xt", "h"], ["xt_next"])
+    accumulated = block.mapaccum(samples)   # casadi may rename it (e.g. for N a power of 10)
+    return ca.Function(name, [xt, h], [accumulated(xt, h)], ["xt0", "h"], ["XT"])
+
+
+def output_function(system: System) -> ca.Function:
+    """``outputs(t, x)``: everything a result file records at one sample."""
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", system.nx)
+    eta, v, theta_hat = x[:6], x[6:12], x[12:]
+    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat)
+    lyap = system.lyapunov(t=t, x=x)
+    mon = system.monitor(t=t, x=x)
+    grad_norm = ca.sqrt(ca.sum2(mon["grad_f"] ** 2))
+    names = ["tau", "dxi", "f", "grad_norm", "s", "vr", "eta_o", "V", "V_dot_bound", "pitch_margin"]
+    values = [c["tau"], c["dxi"], c["f"], grad_norm, c["s"], c["vr"], c["eta_o"], lyap["V"],
+              lyap["V_dot_bound"], mon["pitch_margin"]]
+    return ca.Function("outputs", [t, x], values, ["t", "x"], names)
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass
+class Results:
+    """Samples of a run (one row per output time) and how the run ended."""
+
+    t: np.ndarray
+    x: np.ndarray
+    outputs: dict[str, np.ndarray]
+    parameter_names: list[str]
+    status: str = "completed"            # completed | diverged | interrupted | failed
+    message: str = ""
+    timings: dict[str, float] = field(default_factory=dict)
+    inside: np.ndarray | None = None     # per sample and region function, with tolerance
+    entry_tolerance: float = 0.0
+
+    @property
+    def eta(self):
+        return self.x[:, :6]
+
+    @property
+    def v(self):
+        return self.x[:, 6:12]
+
+    @property
+    def theta_hat(self):
+        return self.x[:, 12:]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of ``results.npz``."""
+        out = {"t": self.t, "eta": self.eta, "v": self.v, "theta_hat": self.theta_hat}
+        out.update(self.outputs)
+        out["inside_each"] = self.inside
+        out["inside"] = self.inside.all(axis=1) if self.inside is not None else None
+        out["parameter_names"] = np.array(self.parameter_names)
+        out["status"] = np.array(self.status)
+        out["message"] = np.array(self.message)
+        out["entry_tolerance"] = np.array(self.entry_tolerance)
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``results.npz`` atomically (temporary file, then rename)."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **{k: v for k, v in self.arrays().items() if v is not None})
+        os.replace(tmp, path)
+        return path
+
+
+class DivergenceError(RuntimeError):
+    """Raised by :meth:`Simulator.run` with ``raise_on_divergence=True``."""
+
+    def __init__(self, message: str, results: Results):
+        super().__init__(message)
+        self.results = results
+
+
+# ----------------------------------------------------------------------------- simulator
+def _progress_enabled() -> bool:
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+class Simulator:
+    """Run a :class:`System` with the integrator its config names.
+
+    Parameters
+    ----------
+    system : System
+    cache_dir : path, optional
+        Where compiled libraries are cached (default :func:`codegen.default_cache_dir`).
+    progress : bool, optional
+        Show a tqdm bar (default: only on a terminal and outside CI).
+    """
+
+    def __init__(self, system: System, cache_dir=None, progress: bool | None = None):
+        self.system = system
+        self.sim = system.config.simulation
+        self.cache_dir = cache_dir
+        self.progress = _progress_enabled() if progress is None else progress
+        if self.sim.integrator == "rk4":
+            self.steps_per_sample = int(round(self.sim.output_step / self.sim.step))
+        else:
+            self.steps_per_sample = 1
+        self.samples_per_chunk = max(1, int(round(self.sim.chunk / self.sim.output_step)))
+        self.library: CompiledLibrary | None = None
+
+    # -- compiled functions
+    def functions(self) -> list[ca.Function]:
+        """The functions compiled for this run."""
+        system = self.system
+        outputs = output_function(system)
+        mapped = outputs.map(self.samples_per_chunk, "serial")
+        t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
+        funcs = [ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
+        if self.sim.integrator == "rk4":
+            step = rk4_step(system.closed_loop, system.nx)
+            funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk")]
+        else:
+            rhs = cvodes_rhs(system)
+            funcs += [rhs, rhs.jacobian()]
+        return funcs
+
+    def compile(self) -> CompiledLibrary:
+        if self.library is None:
+            self.library = compile_functions(self.functions(), f"rt_{self.system.config.name}"[:60],
+                                             cache_dir=self.cache_dir)
+        return self.library
+
+    # -- running
+    def run(self, raise_on_divergence: bool = False) -> Results:
+        """Simulate ``simulation.duration`` seconds; never loses computed samples.
+
+        Divergence (NaN/Inf, a sanity bound, the Euler singularity) and Ctrl-C
+        stop the run early with ``status`` and ``message`` set.
+        """
+        system = self.system
+        library = self.compile()
+        timings = {"build": system.build_seconds, "generate": library.generate_seconds,
+                   "compile": library.compile_seconds, "load": library.load_seconds,
+                   "cache_hit": float(library.cache_hit)}
+        n_samples_total = int(round(self.sim.duration / self.sim.output_step))
+        times = [np.array([0.0])]
+        states = [system.x0[None, :]]
+        status, message = "completed", ""
+        stepper = self._rk4_chunk if self.sim.integrator == "rk4" else self._cvodes_chunk(library)
+        bar = _make_bar(n_samples_total, self.progress, system.config.name)
+        start = time.perf_counter()
+        done = 0
+        xt = np.r_[system.x0, 0.0]
+        try:
+            while done < n_samples_total:
+                try:
+                    chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
+                except RuntimeError as exc:
+                    status = "failed"
+                    message = (f"the {self.sim.integrator} integrator failed between t = {xt[-1]:.6g} s and "
+                               f"t = {xt[-1] + self.sim.chunk:.6g} s: {str(exc).splitlines()[0][:300]}. "
+                               + _advice(self.sim))
+                    break
+                take = min(len(chunk), n_samples_total - done)
+                chunk = chunk[:take]
+                bad_row, reason = self._first_divergent(chunk)
+                if bad_row is not None:
+                    times.append(chunk[:bad_row, -1])
+                    states.append(chunk[:bad_row, :-1])
+                    status = "diverged"
+                    message = f"simulation diverged at t = {chunk[bad_row, -1]:.6g} s: {reason}. " + _advice(self.sim)
+                    break
+                times.append(chunk[:, -1])
+                states.append(chunk[:, :-1])
+                done += take
+                xt = chunk[-1]
+                bar.update(take)
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = f"interrupted by the user at t = {xt[-1]:.6g} s; the samples up to there are kept"
+        finally:
+            bar.close()
+        timings["simulate"] = time.perf_counter() - start
+        t = np.concatenate(times)
+        x = np.concatenate(states)
+        post = time.perf_counter()
+        outputs = self._outputs(library, t, x)
+        timings["outputs"] = time.perf_counter() - post
+        tol = system.config.metrics.entry_tolerance
+        inside = outputs["f"] <= tol * outputs["grad_norm"]
+        results = Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
+                          status=status, message=message, timings=timings, inside=inside,
+                          entry_tolerance=tol)
+        if raise_on_divergence and status in ("diverged", "failed"):
+            raise DivergenceError(message, results)
+        return results
+
+    def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
+        out = self.library["rollout_chunk"](xt, self.sim.step)
+        return np.array(out).T
+
+    def _cvodes_chunk(self, library: CompiledLibrary):
+        """A stepper that integrates one chunk with CVODES (BDF) over the compiled right side."""
+        grid = self.sim.output_step * np.arange(1, self.samples_per_chunk + 1)
+        dae = library["cvodes_rhs"]
+        integrator = ca.integrator(
+            "chunk", "cvodes", dae, 0.0, grid,
+            {"abstol": self.sim.atol, "reltol": self.sim.rtol, "max_num_steps": self.sim.max_num_steps,
+             "linear_solver": "csparse", "newton_scheme": "direct"},
+        )
+        self.integrator = integrator
+
+        def step(xt: np.ndarray) -> np.ndarray:
+            t0 = float(xt[-1])
+            with _fpe_quiet():
+                xf = np.array(integrator(x0=xt[:-1], p=t0)["xf"])
+            return np.vstack([xf, t0 + grid]).T
+
+        return step
+
+    def _first_divergent(self, chunk: np.ndarray):
+        """(row, reason) of the first sample that is non-finite or out of bounds, else (None, '')."""
+        names = state_names(self.system)
+        sanity = self.sim.sanity
+        x = chunk[:, :-1]
+        bad = ~np.isfinite(x)
+        reasons = np.where(bad, 1, 0)
+        speed = np.abs(x[:, 6:12]) > sanity.max_speed
+        params = np.abs(x[:, 12:]) > sanity.max_parameter
+        pitch = np.abs(np.cos(x[:, 4])) < np.cos(PITCH_LIMIT)
+        rows = np.flatnonzero(bad.any(1) | speed.any(1) | params.any(1) | pitch)
+        if rows.size == 0:
+            return None, ""
+        r = rows[0]
+        del reasons
+        if bad[r].any():
+            j = int(np.flatnonzero(bad[r])[0])
+            return r, f"{names[j]} became {x[r, j]} (not finite)"
+        if pitch[r]:
+            return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached the Euler-angle singularity "
+                       "(|cos theta| < 1e-3), where J2(eta) is singular")
+        if speed[r].any():
+            j = int(np.flatnonzero(speed[r])[0])
+            return r, (f"{names[6 + j]} = {x[r, 6 + j]:.4g} exceeds simulation.sanity.max_speed = "
+                       f"{sanity.max_speed:g}")
+        j = int(np.flatnonzero(params[r])[0])
+        return r, (f"{names[12 + j]} = {x[r, 12 + j]:.4g} exceeds simulation.sanity.max_parameter = "
+                   f"{sanity.max_parameter:g}")
+
+    def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Evaluate the output function at every sample, a chunk per call into C."""
+        fn = library["outputs_chunk"]
+        k = self.samples_per_chunk
+        n = len(t)
+        pad = (-n) % k
+        tp = np.r_[t, np.repeat(t[-1:], pad)]
+        xp = np.vstack([x, np.repeat(x[-1:], pad, axis=0)])
+        collected: dict[str, list] = {name: [] for name in fn.name_out()}
+        with _fpe_quiet():
+            for i in range(0, n + pad, k):
+                res = fn(t=tp[i:i + k], x=xp[i:i + k].T)
+                for name in collected:
+                    collected[name].append(np.array(res[name]).T)
+        return {name: np.concatenate(v)[:n] for name, v in collected.items()}
+
+
+class _fpe_quiet:
+    def __enter__(self):
+        self.old = np.seterr(all="ignore")
+
+    def __exit__(self, *exc):
+        np.seterr(**self.old)
+
+
+def cvodes_rhs(system: System) -> ca.Function:
+    """The closed loop in integrator form ``(t, x, p) -> ode`` with p the chunk's start time."""
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", system.nx)
+    p = ca.SX.sym("p")
+    z, u = ca.SX(0, 1), ca.SX(0, 1)
+    empty = ca.SX(0, 1)
+    return ca.Function("cvodes_rhs", [t, x, z, p, u], [system.closed_loop(t + p, x), empty, empty, empty],
+                       ca.dyn_in(), ca.dyn_out())
+
+
+def _advice(sim) -> str:
+    if sim.integrator == "rk4":
+        return (f"Try a smaller simulation.step (now {sim.step:g} s) or the stiff integrator "
+                "(simulation.integrator: cvodes); the paper's gains need the latter")
+    return f"Try tighter simulation.rtol/atol (now {sim.rtol:g}/{sim.atol:g}) or a larger max_num_steps"
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def _make_bar(total: int, enabled: bool, name: str):
+    if not enabled:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"simulating {name}", unit="sample", leave=False)
+
+
+def simulate(system: System, **kwargs) -> Results:
+    """Shorthand for ``Simulator(system, **kwargs).run()``."""
+    return Simulator(system, **kwargs).run()
