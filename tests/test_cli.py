@@ -1,0 +1,137 @@
+"""The command line: a run's files, and bad input (exit status 2, key path named, no traceback)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+import regiontrack as rt
+from regiontrack.cli import main
+
+from conftest import CONFIGS, config_dict
+
+
+def _write(tmp_path, cfg, name="c.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def _cli(*args):
+    """Run the CLI in a fresh interpreter, as a user would."""
+    return subprocess.run([sys.executable, "-m", "regiontrack", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_run_writes_results_metrics_config_and_figures(tmp_path, cache_dir):
+    cfg = config_dict("pipe", duration=3.0)
+    out = tmp_path / "out"
+    proc = _cli("run", _write(tmp_path, cfg), "--out", out, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    data = np.load(out / "results.npz")
+    for key in ("t", "eta", "v", "tau", "theta_hat", "eta_o", "dxi", "f", "s", "V", "V_dot_bound", "inside"):
+        assert key in data, key
+    n = len(data["t"])
+    assert data["eta"].shape == (n, 6) and data["tau"].shape == (n, 6) and data["inside"].shape == (n,)
+    # the saved samples obey the kinematics: d eta/dt ~ J(eta) v (independent check of the file)
+    system = rt.build(cfg)
+    J = np.array(system.dynamics(eta=data["eta"][100], v=data["v"][100], tau=np.zeros(6),
+                                 theta=system.theta_true)["eta_dot"]).ravel()
+    fd = (data["eta"][101] - data["eta"][99]) / (data["t"][101] - data["t"][99])
+    np.testing.assert_allclose(fd, J, atol=2e-3)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "completed"
+    assert set(metrics["peak_abs_tau"]) == {"X", "Y", "Z", "K", "M", "N"}
+    assert metrics["peak_abs_tau"]["X"] == pytest.approx(np.abs(data["tau"][:, 0]).max())
+    assert "pipe_clearance" in metrics and "lyapunov" in metrics and "wall_time_s" in metrics
+    resolved = yaml.safe_load((out / "config.resolved.yaml").read_text())
+    assert resolved.pop("regiontrack_version") == rt.__version__
+    assert rt.load_config(resolved) == rt.load_config(cfg)
+    for fig in ("errors.png", "path3d.png", "lyapunov.png", "parameters.png", "pipe.png"):
+        assert (out / fig).stat().st_size > 1000
+
+
+def test_a_diverging_run_exits_1_and_keeps_its_results(tmp_path, cache_dir):
+    cfg = config_dict("paper_cube", integrator="rk4", step=1e-4, output_step=1e-3, duration=0.2)
+    out = tmp_path / "div"
+    proc = _cli("run", _write(tmp_path, cfg), "--out", out, "--no-plots", "--quiet")
+    assert proc.returncode == 1
+    assert "diverged at t =" in proc.stderr and "Traceback" not in proc.stderr
+    data = np.load(out / "results.npz")
+    assert str(data["status"]) == "diverged" and np.all(np.isfinite(data["eta"]))
+
+
+def _bad(mutate):
+    cfg = config_dict("cube", duration=5.0)
+    mutate(cfg)
+    return cfg
+
+
+BAD_CONFIGS = {
+    "unknown key": (lambda c: c["controller"].update(Kp=[1] * 6), "controller.Kp"),
+    "wrong type": (lambda c: c["simulation"].update(duration="long"), "simulation.duration"),
+    "missing value": (lambda c: c.pop("initial_state"), "initial_state"),
+    "negative gain": (lambda c: c["controller"].update(Kv=[500, -1, 500, 20, 20, 20]), "controller.Kv[1]"),
+    "zero gain": (lambda c: c["regions"][1].update(kp=0), "regions[1].kp"),
+    "singular scaling": (lambda c: c["reference"].update(scaling=["1 - 0.5*t", 1, 1, 1, 1, 1]), "reference.scaling"),
+    "region with no interior": (lambda c: c["regions"].append({"type": "sphere", "radius": 0, "kp": 1}), "regions[2].radius"),
+    "empty depth band": (lambda c: c["regions"].append({"type": "depth_band", "z_min": 2, "z_max": 1, "kp": 1}), "regions[2]"),
+    "euler singularity": (lambda c: c["initial_state"].update(eta=[7, -3, 1, 0, "pi/2", 0]), "initial_state.eta"),
+    "rejected expression": (lambda c: c["reference"]["eta_o"].__setitem__(0, "__import__('os')"), "reference.eta_o"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
+def test_bad_config_gives_exit_2_and_names_the_key(case, tmp_path, capsys):
+    mutate, key = BAD_CONFIGS[case]
+    path = _write(tmp_path, _bad(mutate))
+    for command in ("validate", "run"):
+        code = main([command, str(path), "--out", str(tmp_path / "o")] if command == "run" else [command, str(path)])
+        err = capsys.readouterr().err
+        assert code == 2, (case, command, err)
+        assert key in err, (case, err)
+        assert "Traceback" not in err
+    assert not (tmp_path / "o" / "results.npz").exists()
+
+
+def test_bad_config_through_a_real_process(tmp_path):
+    path = _write(tmp_path, _bad(lambda c: c["regions"][0].update(half_widths=[0.3, -0.3, 0.3])))
+    proc = _cli("run", path)
+    assert proc.returncode == 2
+    assert "regions[0].half_widths[1]" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_validate_reports_every_problem_at_once(tmp_path, capsys):
+    def several(c):
+        c["controller"]["Kv"] = [1, 2, 3]
+        c["simulation"]["step"] = -1
+        c["regions"][0]["colour"] = "red"
+    assert main(["validate", str(_write(tmp_path, _bad(several)))]) == 2
+    err = capsys.readouterr().err
+    assert "controller.Kv" in err and "simulation.step" in err and "regions[0].colour" in err
+
+
+def test_unknown_region_type_and_missing_file(tmp_path, capsys):
+    path = _write(tmp_path, _bad(lambda c: c["regions"].append({"type": "torus", "kp": 1})))
+    assert main(["validate", str(path)]) == 2
+    assert "regions[2]" in capsys.readouterr().err
+    assert main(["validate", str(tmp_path / "nope.yaml")]) == 2
+    assert "no such config file" in capsys.readouterr().err
+
+
+def test_shipped_configs_validate(capsys):
+    for path in sorted(CONFIGS.glob("*.yaml")):
+        assert main(["validate", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_help_is_there_for_a_newcomer():
+    proc = _cli("--help")
+    assert proc.returncode == 0
+    for word in ("run", "validate", "codegen", "examples"):
+        assert word in proc.stdout

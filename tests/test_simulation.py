@@ -1,0 +1,176 @@
+"""The compiled closed loop against independent integrations of the same equations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import regiontrack as rt
+from regiontrack.metrics import compute_metrics
+from regiontrack.simulation import Simulator, output_function, rk4_step
+
+from conftest import config_dict
+
+
+@pytest.fixture(scope="module")
+def cube(cache_dir):
+    system = rt.build(config_dict("cube"))
+    simulator = Simulator(system, cache_dir=cache_dir, progress=False)
+    simulator.compile()
+    return system, simulator
+
+
+def _random_states(system, n, rng):
+    x = np.tile(system.x0, (n, 1))
+    x[:, :6] += rng.normal(scale=[1, 1, 1, 0.2, 0.2, 0.3], size=(n, 6))
+    x[:, 6:12] += rng.normal(scale=0.5, size=(n, 6))
+    x[:, 12:] *= rng.uniform(0.2, 2.0, size=(n, system.n_theta))
+    return x
+
+
+def test_compiled_functions_match_the_casadi_virtual_machine(cube):
+    system, simulator = cube
+    lib = simulator.library
+    rng = np.random.default_rng(1)
+    step_vm = rk4_step(system.closed_loop, system.nx)
+    outputs_vm = output_function(system)
+    states = _random_states(system, 40, rng)
+    times = rng.uniform(0, 65, size=40)
+    for t, x in zip(times, states):
+        xt = np.r_[x, t]
+        a = np.array(lib["rk4_step"](xt, 1e-3)).ravel()
+        b = np.array(step_vm(xt, 1e-3)).ravel()
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
+    k = simulator.samples_per_chunk
+    ts, xs = rng.uniform(0, 65, size=k), _random_states(system, k, rng)
+    compiled = lib["outputs_chunk"](t=ts, x=xs.T)
+    for i in range(0, k, 17):
+        vm = outputs_vm(t=ts[i], x=xs[i])
+        for name in ("tau", "dxi", "f", "V", "V_dot_bound", "vr"):
+            c = np.array(compiled[name])[:, i]
+            v = np.array(vm[name]).ravel()
+            np.testing.assert_allclose(c, v, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(v).max()))
+
+
+def test_rollout_in_c_matches_python_rk4_over_the_same_functions(cube):
+    """One call into C (all steps of a chunk) against a Python RK4 loop over closed_loop."""
+    system, simulator = cube
+    h, steps = system.config.simulation.step, simulator.steps_per_sample
+    chunk = np.array(simulator.library["rollout_chunk"](np.r_[system.x0, 0.0], h)).T
+    f = system.closed_loop
+    x, t = system.x0.copy(), 0.0
+    for sample in range(30):
+        for _ in range(steps):
+            k1 = np.array(f(t, x)).ravel()
+            k2 = np.array(f(t + h / 2, x + h / 2 * k1)).ravel()
+            k3 = np.array(f(t + h / 2, x + h / 2 * k2)).ravel()
+            k4 = np.array(f(t + h, x + h * k3)).ravel()
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += h
+        np.testing.assert_allclose(chunk[sample, :-1], x, rtol=1e-10, atol=1e-10)
+        assert chunk[sample, -1] == pytest.approx(t, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def dop853_reference(cube):
+    """scipy's DOP853 (rtol = atol = 1e-10) on closed_loop from x0 to t = 5 s."""
+    system, _ = cube
+    f = system.closed_loop
+    reference = solve_ivp(lambda t, x: np.array(f(t, x)).ravel(), (0.0, 5.0), system.x0,
+                          method="DOP853", rtol=1e-10, atol=1e-10)
+    assert reference.success
+    return reference.y[:, -1]
+
+
+@pytest.mark.parametrize("step, tolerance", [(1e-3, 1e-4), (2.5e-4, 1e-5)])
+def test_tuned_cube_matches_an_independent_dop853_integration(cube, dop853_reference, step, tolerance):
+    """RK4 in C against DOP853 at t = 5 s.
+
+    The right side is discontinuous where a region function crosses 0 or its
+    potential limit (v_r' jumps there, eq. 12), so fixed-step RK4 is only
+    first-order accurate across those crossings: measured 4e-5 m at h = 1 ms,
+    2.3e-5 at 0.5 ms, 6.6e-6 at 0.25 ms.  Hence 1e-5 needs h = 0.25 ms.
+    """
+    system, simulator = cube
+    cfg = config_dict("cube", duration=5.0, step=step)
+    results = Simulator(rt.build(cfg), cache_dir=simulator.cache_dir, progress=False).run()
+    assert results.status == "completed"
+    assert results.t[-1] == pytest.approx(5.0)
+    np.testing.assert_allclose(results.x[-1, :12], dop853_reference[:12], rtol=0, atol=tolerance)
+    rel = np.abs(results.x[-1, 12:] - dop853_reference[12:]) / np.abs(dop853_reference[12:])
+    assert rel.max() < tolerance
+
+
+@pytest.mark.parametrize("name", ["cube", "pipe", "paper_cube", "paper_pipe"])
+def test_each_shipped_config_runs(name, cache_dir):
+    cfg = config_dict(name, duration=2.0)
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    assert results.status == "completed", results.message
+    assert results.t[-1] == pytest.approx(2.0)
+    assert np.all(np.isfinite(results.x))
+    # no disturbance and the true plant: V must not increase (eq. 22) beyond integration error
+    V = results.outputs["V"].ravel()
+    assert np.max(np.diff(V)) <= 1e-6 * V[0]
+
+
+@pytest.fixture(scope="module")
+def tuned_metrics(cache_dir):
+    out = {}
+    for name in ("cube", "pipe"):
+        cfg = rt.load_config(config_dict(name))
+        results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+        out[name] = compute_metrics(cfg, results)
+    return out
+
+
+def test_tuned_cube_reproduces_the_papers_claim(tuned_metrics):
+    """Sim 1: every error inside its bound within about 10 s, yaw last."""
+    m = tuned_metrics["cube"]
+    settle = {label.split(".")[-1]: v["settle_s"] for label, v in m["region_functions"].items()}
+    assert all(s is not None and s <= 10.0 for s in settle.values()), settle
+    assert settle["psi"] == max(settle.values())
+    assert m["lyapunov"]["non_increasing"]
+
+
+def test_tuned_pipe_passes_with_positive_clearance(tuned_metrics):
+    m = tuned_metrics["pipe"]
+    assert m["status"] == "completed"
+    assert m["pipe_clearance"]["positive_throughout"]
+    assert m["pipe_clearance"]["min_m"] > 0.1
+    assert m["region_functions"]["regions[0] (sphere)"]["settle_s"] is not None
+
+
+def test_divergence_is_detected_and_earlier_samples_kept(cache_dir):
+    """The paper's gains with fixed-step RK4 diverge even at h = 1e-5 s (as the issue says)."""
+    cfg = config_dict("paper_cube", integrator="rk4", step=1e-5, output_step=1e-4, duration=0.05)
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    assert results.status == "diverged"
+    assert "diverged at t =" in results.message and "cvodes" in results.message
+    assert any(name in results.message for name in ("eta[", "v[", "theta_hat["))
+    assert len(results.t) >= 1 and np.all(np.isfinite(results.x))
+    assert results.t[-1] < 0.05
+
+
+def test_ctrl_c_keeps_the_samples_computed_so_far(cube, monkeypatch):
+    system, simulator = cube
+    calls = {"n": 0}
+    original = Simulator._rk4_chunk
+
+    def interrupted(self, xt):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return original(self, xt)
+
+    monkeypatch.setattr(Simulator, "_rk4_chunk", interrupted)
+    results = Simulator(system, cache_dir=simulator.cache_dir, progress=False).run()
+    assert results.status == "interrupted"
+    assert results.t[-1] == pytest.approx(2 * system.config.simulation.chunk)
+    assert len(results.outputs["tau"]) == len(results.t)
+
+
+def test_second_build_is_a_cache_hit(cube):
+    system, simulator = cube
+    again = Simulator(system, cache_dir=simulator.cache_dir, progress=False).compile()
+    assert again.cache_hit and again.compile_seconds == 0
