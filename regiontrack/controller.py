@@ -132,7 +132,10 @@ def build_control_law(
     vr_sym = ca.SX.sym("vr", 6)
     ar_sym = ca.SX.sym("vr_dot", 6)
     Yd_sym, y0_sym = regressor(model.inverse_dynamics(split.full, eta, v, vr_sym, ar_sym), split)
-    Yd, y0 = ca.substitute([Yd_sym, y0_sym], [vr_sym, ar_sym], [reference_velocity, reference_acceleration])
+    # densify: v_r has structural zeros when no region, reference or scaling term acts on some
+    # coordinates (e.g. a cylinder only, eta_o angles constant), and substitute needs equal sparsity
+    Yd, y0 = ca.substitute([Yd_sym, y0_sym], [vr_sym, ar_sym],
+                           [ca.densify(reference_velocity), ca.densify(reference_acceleration)])
 
     Kv = ca.DM(gains.Kv)
     Ld = ca.DM(gains.Ld)
