@@ -173,6 +173,8 @@ class Simulator:
             self.steps_per_sample = 1
         self.samples_per_chunk = max(1, int(round(self.sim.chunk / self.sim.output_step)))
         self.library: CompiledLibrary | None = None
+        law = system.law
+        self._reference = ca.Function("eta_o", [law.t], [law.eta_o])  # cheap: for the sanity check
 
     # -- compiled functions
     def functions(self) -> list[ca.Function]:
@@ -290,18 +292,23 @@ class Simulator:
         sanity = self.sim.sanity
         x = chunk[:, :-1]
         bad = ~np.isfinite(x)
-        reasons = np.where(bad, 1, 0)
+        with _fpe_quiet():
+            eta_o = np.array(self._reference.map(len(chunk))(chunk[:, -1])).T
+            distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
+        far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, 6:12]) > sanity.max_speed
         params = np.abs(x[:, 12:]) > sanity.max_parameter
         pitch = np.abs(np.cos(x[:, 4])) < np.cos(PITCH_LIMIT)
-        rows = np.flatnonzero(bad.any(1) | speed.any(1) | params.any(1) | pitch)
+        rows = np.flatnonzero(bad.any(1) | far | speed.any(1) | params.any(1) | pitch)
         if rows.size == 0:
             return None, ""
         r = rows[0]
-        del reasons
         if bad[r].any():
             j = int(np.flatnonzero(bad[r])[0])
             return r, f"{names[j]} became {x[r, j]} (not finite)"
+        if far[r]:
+            return r, (f"the position is {distance[r]:.4g} m from the reference point eta_o, beyond "
+                       f"simulation.sanity.max_position_error = {sanity.max_position_error:g} m")
         if pitch[r]:
             return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached the Euler-angle singularity "
                        "(|cos theta| < 1e-3), where J2(eta) is singular")

@@ -174,3 +174,17 @@ def test_second_build_is_a_cache_hit(cube):
     system, simulator = cube
     again = Simulator(system, cache_dir=simulator.cache_dir, progress=False).compile()
     assert again.cache_hit and again.compile_seconds == 0
+
+
+def test_a_sanity_bound_stops_the_run_with_its_name(cache_dir):
+    cfg = config_dict("cube", duration=3.0)
+    cfg["simulation"]["sanity"] = {"max_position_error": 1.0, "max_speed": 1e3, "max_parameter": 1e8}
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    # the cube run starts 3.5 m from eta_o: stopped at once, with the bound named
+    assert results.status == "diverged"
+    assert "max_position_error" in results.message
+    cfg["simulation"]["sanity"] = {"max_position_error": 10.0, "max_speed": 0.5, "max_parameter": 1e8}
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    assert results.status == "diverged" and "max_speed" in results.message
+    speeds = np.abs(results.v)
+    assert speeds.max() <= 0.5 and 0 < results.t[-1] < 3.0   # kept: everything before the violation
