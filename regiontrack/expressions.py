@@ -146,7 +146,10 @@ class _Parser:
     def atom(self) -> ca.SX:
         kind, value, pos = self.take()
         if kind == "number":
-            return ca.SX(float(value))
+            number = float(value)
+            if not math.isfinite(number):
+                raise ExpressionError(self.text, f"the number {value!r} is too large (not finite)", pos)
+            return ca.SX(number)
         if value == "(":
             inner = self.expr()
             self.expect(")")
