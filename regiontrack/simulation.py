@@ -40,10 +40,11 @@ VELOCITY_NAMES = ("u", "v", "w", "p", "q", "r")
 
 
 def state_names(system: System) -> list[str]:
-    """Readable names of the components of x = [eta; v; theta_hat]."""
+    """Readable names of the components of x = [eta; v; theta_hat] (+ extra plant states)."""
     return ([f"eta[{i}] ({n})" for i, n in enumerate(COORDINATES)]
             + [f"v[{i}] ({n})" for i, n in enumerate(VELOCITY_NAMES)]
-            + [f"theta_hat[{i}] ({n})" for i, n in enumerate(system.parameter_names)])
+            + [f"theta_hat[{i}] ({n})" for i, n in enumerate(system.parameter_names)]
+            + list(system.extra_state_names))
 
 
 # ----------------------------------------------------------------------------- functions
@@ -74,10 +75,14 @@ def rollout_function(step: ca.Function, steps_per_sample: int, samples: int, nam
 
 
 def output_function(system: System) -> ca.Function:
-    """``outputs(t, x)``: everything a result file records at one sample."""
+    """``outputs(t, x)``: everything a result file records at one sample.
+
+    With plant options (current, thrusters) also tau_applied, thrust, thrust_demand, current
+    (see :class:`regiontrack.system.System`).
+    """
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
-    eta, v, theta_hat = x[:6], x[6:12], x[12:]
+    eta, v, theta_hat = x[:6], x[6:12], x[12:12 + system.n_theta]
     c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat)
     lyap = system.lyapunov(t=t, x=x)
     mon = system.monitor(t=t, x=x)
@@ -85,6 +90,14 @@ def output_function(system: System) -> ca.Function:
     names = ["tau", "dxi", "f", "grad_norm", "s", "vr", "eta_o", "V", "V_dot_bound", "pitch_margin"]
     values = [c["tau"], c["dxi"], c["f"], grad_norm, c["s"], c["vr"], c["eta_o"], lyap["V"],
               lyap["V_dot_bound"], mon["pitch_margin"]]
+    if system.plant_outputs is not None:
+        plant = system.plant_outputs(t=t, x=x)
+        task = system.task_region(t=t, eta=eta)
+        for name in ("tau_applied", "thrust", "thrust_demand", "current"):
+            names.append(name)
+            values.append(plant[name])
+        names += ["task_f", "task_grad_norm"]
+        values += [task["f"], task["grad_norm"]]
     return ca.Function("outputs", [t, x], values, ["t", "x"], names)
 
 
@@ -113,11 +126,18 @@ class Results:
 
     @property
     def theta_hat(self):
-        return self.x[:, 12:]
+        return self.x[:, 12:12 + len(self.parameter_names)]
+
+    @property
+    def extra_states(self):
+        """States after theta_hat (the thrusts, with a thruster lag); empty otherwise."""
+        return self.x[:, 12 + len(self.parameter_names):]
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays of ``results.npz``."""
         out = {"t": self.t, "eta": self.eta, "v": self.v, "theta_hat": self.theta_hat}
+        if self.extra_states.shape[1]:
+            out["extra_states"] = self.extra_states
         out.update(self.outputs)
         out["inside_each"] = self.inside
         out["inside"] = self.inside.all(axis=1) if self.inside is not None else None
@@ -183,7 +203,8 @@ class Simulator:
         outputs = output_function(system)
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
-        funcs = [ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
+        funcs = [system.controller, system.dynamics, system.closed_loop, system.lyapunov,
+                 ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
         if self.sim.integrator == "rk4":
             step = rk4_step(system.closed_loop, system.nx)
             funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk")]
@@ -297,7 +318,7 @@ class Simulator:
             distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
         far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, 6:12]) > sanity.max_speed
-        params = np.abs(x[:, 12:]) > sanity.max_parameter
+        params = np.abs(x[:, 12:12 + self.system.n_theta]) > sanity.max_parameter
         pitch = np.abs(np.cos(x[:, 4])) < np.cos(PITCH_LIMIT)
         rows = np.flatnonzero(bad.any(1) | far | speed.any(1) | params.any(1) | pitch)
         if rows.size == 0:

@@ -188,3 +188,20 @@ def test_a_sanity_bound_stops_the_run_with_its_name(cache_dir):
     assert results.status == "diverged" and "max_speed" in results.message
     speeds = np.abs(results.v)
     assert speeds.max() <= 0.5 and 0 < results.t[-1] < 3.0   # kept: everything before the violation
+
+
+def test_compiled_controller_plant_and_rhs_match_the_virtual_machine(cube):
+    system, simulator = cube
+    lib = simulator.library
+    rng = np.random.default_rng(7)
+    for x in _random_states(system, 25, rng):
+        t = rng.uniform(0, 65)
+        for name, args in (("controller", (t, x[:6], x[6:12], x[12:])),
+                           ("dynamics", (x[:6], x[6:12], rng.normal(size=6) * 100, system.theta_true)),
+                           ("closed_loop", (t, x)), ("lyapunov", (t, x))):
+            compiled, vm = lib[name](*args), getattr(system, name)(*args)
+            compiled = compiled if isinstance(compiled, (list, tuple)) else [compiled]
+            vm = vm if isinstance(vm, (list, tuple)) else [vm]
+            for c, v in zip(compiled, vm):
+                c, v = np.array(c), np.array(v)
+                np.testing.assert_allclose(c, v, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(v).max()))
