@@ -52,10 +52,9 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("config")
 
     gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
-    gen.add_argument("config")
-    gen.add_argument("--out", required=True, help="folder to write")
-    gen.add_argument("--precision", choices=["double", "float"], default="double")
-    gen.add_argument("--target", choices=["host", "cortex-m4f"], default="host")
+    from .embedded import build_parser as embedded_options
+
+    embedded_options(gen)
     return parser
 
 
@@ -115,11 +114,9 @@ def main(argv: list[str] | None = None) -> int:
                 return 130 if status == "interrupted" else 1
             return 0
         if args.command == "codegen":
-            from .embedded import export_controller
+            from .embedded import run_args
 
-            report = export_controller(args.config, args.out, precision=args.precision, target=args.target)
-            print(report)
-            return 0
+            return run_args(args)
     except ConfigError as exc:
         return _report_config_error(exc)
     except KeyboardInterrupt:
