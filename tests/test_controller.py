@@ -17,6 +17,8 @@ import pytest
 
 import regiontrack as rt
 
+from test_model import np_regressor9  # the odin.md 4.2 columns, written out once
+
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 N_STATES = 200
 IDENTITY_RTOL = 1e-9
@@ -148,25 +150,6 @@ def np_J(eta):
     J[:3, :3] = Rz @ Ry @ Rx
     J[3:, 3:] = T
     return J
-
-
-def np_regressor9(eta, v, vr, a):
-    """odin.md 4.2, the nine columns."""
-    u, vv, w, p, q, r = v
-    ur, vr_, wr, pr, qr, rr = vr
-    ph, th = eta[3], eta[4]
-    Y = np.zeros((6, 9))
-    Y[:, 0] = [a[0] + qr * w - rr * vv, a[1] + rr * u - pr * w, a[2] + pr * vv - qr * u,
-               vr_ * w - wr * vv, wr * u - ur * w, ur * vv - vr_ * u]
-    Y[:, 1] = [0, 0, 0, a[3] + qr * r - rr * q, a[4] + rr * p - pr * r, a[5] + pr * q - qr * p]
-    Y[:, 2] = [ur, vr_, wr, 0, 0, 0]
-    Y[:, 3] = [abs(u) * ur, abs(vv) * vr_, 0, 0, 0, 0]
-    Y[:, 4] = [0, 0, abs(w) * wr, 0, 0, 0]
-    Y[:, 5] = [0, 0, 0, pr, qr, rr]
-    Y[:, 6] = [0, 0, 0, abs(p) * pr, abs(q) * qr, abs(r) * rr]
-    Y[:, 7] = [np.sin(th), -np.cos(th) * np.sin(ph), -np.cos(th) * np.cos(ph), 0, 0, 0]
-    Y[:, 8] = [0, 0, 0, np.cos(th) * np.sin(ph), np.sin(th), 0]
-    return Y
 
 
 class NumpyLaw:
