@@ -194,7 +194,8 @@ class Simulator:
         self.samples_per_chunk = max(1, int(round(self.sim.chunk / self.sim.output_step)))
         self.library: CompiledLibrary | None = None
         law = system.law
-        self._reference = ca.Function("eta_o", [law.t], [law.eta_o])  # cheap: for the sanity check
+        # eta_o at a chunk's sample times, for the position sanity check (cheap, in the VM)
+        self._reference = ca.Function("eta_o", [law.t], [law.eta_o]).map(self.samples_per_chunk)
 
     # -- compiled functions
     def functions(self) -> list[ca.Function]:
@@ -285,8 +286,11 @@ class Simulator:
         return results
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
-        out = self.library["rollout_chunk"](xt, self.sim.step)
-        return np.array(out).T
+        """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
+        if getattr(self, "_rollout", None) is None:
+            self._rollout = ZeroCopyCall(self.library["rollout_chunk"])
+        (XT,) = self._rollout(xt, self.sim.step)
+        return XT.copy()
 
     def _cvodes_chunk(self, library: CompiledLibrary):
         """A stepper that integrates one chunk with CVODES (BDF) over the compiled right side."""
@@ -314,7 +318,8 @@ class Simulator:
         x = chunk[:, :-1]
         bad = ~np.isfinite(x)
         with _fpe_quiet():
-            eta_o = np.array(self._reference.map(len(chunk))(chunk[:, -1])).T
+            times = np.resize(chunk[:, -1], self.samples_per_chunk)   # a last, shorter chunk is padded
+            eta_o = self._reference(times).full().T[:len(chunk)]
             distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
         far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, 6:12]) > sanity.max_speed
@@ -344,6 +349,7 @@ class Simulator:
     def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
         """Evaluate the output function at every sample, a chunk per call into C."""
         fn = library["outputs_chunk"]
+        call = ZeroCopyCall(fn)
         k = self.samples_per_chunk
         n = len(t)
         pad = (-n) % k
@@ -352,10 +358,44 @@ class Simulator:
         collected: dict[str, list] = {name: [] for name in fn.name_out()}
         with _fpe_quiet():
             for i in range(0, n + pad, k):
-                res = fn(t=tp[i:i + k], x=xp[i:i + k].T)
-                for name in collected:
-                    collected[name].append(np.array(res[name]).T)
+                for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k])):
+                    collected[name].append(value.copy())
         return {name: np.concatenate(v)[:n] for name, v in collected.items()}
+
+
+class ZeroCopyCall:
+    """Call a ``casadi.Function`` on preallocated NumPy arrays through its buffer interface.
+
+    Converting a returned DM to NumPy costs ~60 ns per number, more than the
+    RK4 steps that produced it; with ``Function.buffer`` CasADi reads and
+    writes the arrays in place.  Each input and output is a NumPy array of
+    shape (columns, rows): column-major storage of the CasADi matrix, so a
+    (nx, K) output arrives as K rows of nx.  Falls back to an ordinary call
+    for sparse inputs or outputs.
+    """
+
+    def __init__(self, function: ca.Function):
+        self.function = function
+        self.dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and all(
+            function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+        if not self.dense:
+            return
+        self.buffer, self.evaluate = function.buffer()
+        self.inputs = [np.zeros(function.sparsity_in(i).shape[::-1]) for i in range(function.n_in())]
+        self.outputs = [np.zeros(function.sparsity_out(i).shape[::-1]) for i in range(function.n_out())]
+        for i, a in enumerate(self.inputs):
+            self.buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(self.outputs):
+            self.buffer.set_res(i, memoryview(a))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        """The outputs, as views into reused arrays (copy them to keep them)."""
+        if not self.dense:
+            return [np.atleast_2d(np.array(r).T) for r in self.function.call([np.asarray(a).T for a in args])]
+        for target, value in zip(self.inputs, args):
+            np.copyto(target, np.reshape(value, target.shape))
+        self.evaluate()
+        return self.outputs
 
 
 class _fpe_quiet:

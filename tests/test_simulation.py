@@ -205,3 +205,18 @@ def test_compiled_controller_plant_and_rhs_match_the_virtual_machine(cube):
             for c, v in zip(compiled, vm):
                 c, v = np.array(c), np.array(v)
                 np.testing.assert_allclose(c, v, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(v).max()))
+
+
+def test_recorded_outputs_are_the_controller_at_the_recorded_states(cube):
+    """What a run saves (through the zero-copy buffers) is what the VM computes at the saved state."""
+    system, simulator = cube
+    results = Simulator(rt.build(config_dict("cube", duration=2.5)), cache_dir=simulator.cache_dir,
+                        progress=False).run()
+    for k in (0, 1, 57, 149, len(results.t) - 1):
+        t, x = results.t[k], results.x[k]
+        vm = system.controller(t=t, eta=x[:6], v=x[6:12], theta_hat=x[12:])
+        for name, key in (("tau", "tau"), ("dxi", "dxi"), ("f", "f"), ("s", "s"), ("eta_o", "eta_o")):
+            np.testing.assert_allclose(results.outputs[key][k], np.array(vm[name]).ravel(), rtol=1e-12, atol=1e-12)
+        V, Vb = system.lyapunov(t, x)
+        assert results.outputs["V"][k, 0] == pytest.approx(float(V), rel=1e-12)
+        assert results.outputs["V_dot_bound"][k, 0] == pytest.approx(float(Vb), rel=1e-12)
