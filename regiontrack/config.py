@@ -118,6 +118,37 @@ class VehicleConfig(_Strict):
         return self
 
 
+class ProjectionConfig(_Strict):
+    """Box projection of theta_hat: ``bounds`` is [a, b] (fractions of the nominal value of every
+    adapted parameter) or a mapping name -> [lo, hi] (absolute; unnamed parameters are free)."""
+
+    bounds: Union[list[FiniteFloat], dict[str, list[FiniteFloat]]]
+    #: width of the layer inside each face where outward updates are scaled down, as a
+    #: fraction of the box width (the rate is zero on the face itself)
+    margin: Annotated[float, Field(gt=0, lt=0.5)] = 0.05
+
+    @field_validator("bounds")
+    @classmethod
+    def _pairs(cls, value):
+        pairs = value.items() if isinstance(value, dict) else [("", value)]
+        for name, pair in pairs:
+            where = f"[{name}] " if name else ""
+            if len(pair) != 2:
+                raise ValueError(f"{where}needs [lower, upper], got {pair}")
+            if not pair[0] < pair[1]:
+                raise ValueError(f"{where}lower {pair[0]} must be < upper {pair[1]}")
+        return value
+
+
+class LeakageConfig(_Strict):
+    """theta_hat' = -Ld (Yd^T s + gain * w (theta_hat - theta_0)), w = 1 (sigma) or |s| (e)."""
+
+    type: Literal["sigma", "e"]
+    gain: PositiveFloat
+    #: theta_0: the initial estimate theta_hat(0), or the nominal (config vehicle) values
+    target: Literal["initial", "nominal"] = "initial"
+
+
 class AdaptationConfig(_Strict):
     """Adapted parameters theta_d, the gain Ld (eq. 18) and theta_hat(0)."""
 
@@ -125,6 +156,10 @@ class AdaptationConfig(_Strict):
     gain: Union[PositiveFloat, list[PositiveFloat]] = 10.0
     #: theta_hat(0): a number is a fraction of the true value; a mapping gives values.
     initial_estimate: Union[FiniteFloat, dict[str, FiniteFloat]] = 0.5
+    #: optional anti-windup: smooth projection onto a box (see :mod:`regiontrack.adaptation`)
+    projection: ProjectionConfig | None = None
+    #: optional anti-windup: sigma- or e-modification (a leak toward a prior)
+    leakage: LeakageConfig | None = None
 
 
 # --------------------------------------------------------------------------- regions
@@ -228,11 +263,48 @@ REGION_TYPES = ("box", "sphere", "ellipsoid", "cylinder", "depth_band", "half_sp
 
 
 # --------------------------------------------------------------------------- the rest
-class ControllerConfig(_Strict):
-    """Kv (eq. 17, six entries) and alpha (eq. 11)."""
+class PointConfig(_Strict):
+    """How ``controller.type: point`` shrinks the regions to their centre."""
 
+    #: the region's size after shrinking (box half-widths, radii; m or rad)
+    size: PositiveFloat = 1e-3
+    #: distance past the shrunk boundary beyond which the potential is linear in f
+    #: (quadratic in the error): the point tracker's P is kp'/2 |d|^2 up to O(size + transition)
+    transition: PositiveFloat = 1e-3
+
+
+class ControllerConfig(_Strict):
+    """Kv (eq. 17, six entries) and alpha (eq. 11); the controller type and its extra gains.
+
+    - ``region`` (default): the paper's adaptive region tracking law.
+    - ``point``: conventional adaptive (Slotine-Li) point tracking -- the same law with every
+      region shrunk to its centre and a quadratic potential whose far-field gradient is the
+      region's (needs ``potential_limit`` on every region); see :mod:`regiontrack.baselines`.
+    - ``pd``: PD plus gravity/buoyancy compensation setpoint control (Fossen):
+      tau = g(eta) - J^T (Kp (eta - eta_o(t)) + Kd eta'), no adaptation; Kd defaults to Kv.
+    """
+
+    type: Literal["region", "point", "pd"] = "region"
     Kv: list[PositiveFloat]
     alpha: PositiveFloat = 1.0
+    Kp: list[PositiveFloat] | None = None   # pd only
+    Kd: list[PositiveFloat] | None = None   # pd only (default: Kv)
+    point: PointConfig = Field(default_factory=PointConfig)
+
+    @field_validator("Kp", "Kd")
+    @classmethod
+    def _six_pd(cls, value):
+        if value is not None and len(value) != 6:
+            raise ValueError(f"needs 6 entries (x, y, z, phi, theta, psi), got {len(value)}")
+        return value
+
+    @model_validator(mode="after")
+    def _pd_gains(self):
+        if self.type == "pd" and self.Kp is None:
+            raise ValueError("Kp: controller.type pd needs Kp (6 entries)")
+        if self.type != "pd" and (self.Kp is not None or self.Kd is not None):
+            raise ValueError("Kp: Kp and Kd are used only by controller.type pd")
+        return self
 
     @field_validator("Kv")
     @classmethod
@@ -375,6 +447,89 @@ class PlotConfig(_Strict):
     pdf: bool = False
 
 
+class GaussMarkovConfig(_Strict):
+    """First-order Gauss-Markov current component, pre-generated from ``seed`` on a grid of
+    ``sample_time`` and linear in t in between (see :mod:`regiontrack.environment`)."""
+
+    sigma: Union[Annotated[float, Field(ge=0, allow_inf_nan=False)],
+                 list[Annotated[float, Field(ge=0, allow_inf_nan=False)]]]   # m/s, stationary std per axis
+    time_constant: PositiveFloat = 30.0   # s
+    seed: Annotated[int, Field(ge=0)] = 0
+    sample_time: PositiveFloat = 0.1      # s
+
+    @field_validator("sigma")
+    @classmethod
+    def _three(cls, value):
+        if isinstance(value, list) and len(value) != 3:
+            raise ValueError(f"needs 3 entries (north, east, down) or one number, got {len(value)}")
+        return value
+
+
+class CurrentConfig(_Strict):
+    """Ocean current in the earth frame (NED): v_c(t, z) = depth_factor(z) (velocity + b(t))."""
+
+    velocity: list[FiniteFloat] = Field(default_factory=lambda: [0.0, 0.0, 0.0])   # m/s
+    gauss_markov: GaussMarkovConfig | None = None
+    depth_factor: Expression = 1.0   # expression of the depth z (m, positive down)
+
+    @field_validator("velocity")
+    @classmethod
+    def _three(cls, value):
+        if len(value) != 3:
+            raise ValueError(f"needs 3 entries (north, east, down), got {len(value)}")
+        return value
+
+    @field_validator("depth_factor")
+    @classmethod
+    def _depth(cls, value):
+        return _check_expression(value, ("z",))
+
+
+class ThrusterConfig(_Strict):
+    """Thrusters (default: ODIN's 8, odin.md 4.1): allocation by pseudo-inverse, saturation, lag."""
+
+    #: m; places the default ODIN layout (used when positions/directions are not given)
+    lever_arm: PositiveFloat = 0.40
+    positions: list[list[FiniteFloat]] | None = None    # n x 3, body frame (m)
+    directions: list[list[FiniteFloat]] | None = None   # n x 3, thrust directions
+    limit: Union[PositiveFloat, list[PositiveFloat]] = 60.0   # N per thruster (odin.md placeholder)
+    time_constant: PositiveFloat | None = None          # s, first-order lag; none: instantaneous
+
+    @model_validator(mode="after")
+    def _layout(self):
+        if (self.positions is None) != (self.directions is None):
+            raise ValueError("positions: give both positions and directions, or neither (ODIN layout)")
+        if self.positions is not None:
+            if len(self.positions) != len(self.directions):
+                raise ValueError("positions: positions and directions need the same number of thrusters")
+            if any(len(r) != 3 for r in self.positions) or any(len(r) != 3 for r in self.directions):
+                raise ValueError("positions: each position and direction needs 3 entries")
+            n = len(self.positions)
+        else:
+            n = 8
+        if isinstance(self.limit, list) and len(self.limit) not in (1, n):
+            raise ValueError(f"limit: needs {n} entries (one per thruster) or one number")
+        return self
+
+
+class PlantConfig(_Strict):
+    """Plant realism beyond the paper; everything is off by default (the paper's plant)."""
+
+    #: added mass M_A (diagonal; kg, kg m^2), split out of vehicle mass only when a current is
+    #: present: sphere 1/2 rho V = 65.46 kg per translational axis, 0 rotational (odin.md 4.1)
+    added_mass: list[Annotated[float, Field(ge=0, allow_inf_nan=False)]] = Field(
+        default_factory=lambda: [65.46, 65.46, 65.46, 0.0, 0.0, 0.0])
+    current: CurrentConfig | None = None
+    thrusters: ThrusterConfig | None = None
+
+    @field_validator("added_mass")
+    @classmethod
+    def _six(cls, value):
+        if len(value) != 6:
+            raise ValueError(f"needs 6 entries, got {len(value)}")
+        return value
+
+
 class Config(_Strict):
     """A whole experiment."""
 
@@ -390,6 +545,7 @@ class Config(_Strict):
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
     pipe: PipeConfig | None = None
     plots: PlotConfig = Field(default_factory=PlotConfig)
+    plant: PlantConfig = Field(default_factory=PlantConfig)
 
     @model_validator(mode="after")
     def _cross_checks(self):
@@ -410,9 +566,27 @@ class Config(_Strict):
             if extra:
                 problems.append(f"adaptation.initial_estimate: {extra} are not adapted parameters")
         problems += _check_scaling(self.reference.scaling, self.simulation.duration)
+        problems += self._check_plant_and_adaptation()
         if problems:
             raise ValueError(" | ".join(problems))
         return self
+
+
+    def _check_plant_and_adaptation(self) -> list[str]:
+        problems = []
+        projection = self.adaptation.projection
+        if projection is not None and isinstance(projection.bounds, dict):
+            extra = [n for n in projection.bounds if n not in self.adaptation.parameters]
+            if extra:
+                problems.append(f"adaptation.projection.bounds: {extra} are not adapted parameters")
+        current = self.plant.current
+        if current is not None and current.gauss_markov is not None and self.simulation.integrator == "rk4":
+            ratio = current.gauss_markov.sample_time / self.simulation.step
+            if abs(ratio - round(ratio)) > 1e-9 * ratio:
+                problems.append(f"plant.current.gauss_markov.sample_time: {current.gauss_markov.sample_time} must "
+                                f"be a multiple of simulation.step ({self.simulation.step}) so that the kinks of "
+                                "the piecewise-linear current fall on RK4 step boundaries")
+        return problems
 
 
 def _check_scaling(scaling, duration: float) -> list[str]:

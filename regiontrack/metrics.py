@@ -15,7 +15,8 @@ from .config import Config
 from .regions import COORDINATES
 from .simulation import Results
 
-__all__ = ["region_labels", "compute_metrics", "pipe_clearance", "entry_times"]
+__all__ = ["region_labels", "compute_metrics", "pipe_clearance", "entry_times", "energy_metrics",
+           "thruster_limits"]
 
 
 def region_labels(config: Config) -> list[str]:
@@ -86,6 +87,61 @@ def _integral(t, y):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
+def thruster_limits(config: Config) -> np.ndarray | None:
+    """Per-thruster limits (N) of ``plant.thrusters``, or None without thrusters."""
+    tc = config.plant.thrusters
+    if tc is None:
+        return None
+    n = 8 if tc.positions is None else len(tc.positions)
+    return np.broadcast_to(np.atleast_1d(np.asarray(tc.limit, dtype=float)), (n,)).copy()
+
+
+def energy_metrics(config: Config, results: Results, t_from: float = 0.0, tolerance: float = 0.01) -> dict:
+    """Energy and region metrics of a run with plant options (outputs ``tau_applied`` etc.).
+
+    Over the samples with t >= ``t_from``:
+
+    - ``energy_tau2``: integral of tau^T tau of the force the plant receives (N^2 s);
+    - ``energy_thrust15``: integral of sum_j |f_j|^1.5 (N^1.5 s), a thruster-power proxy
+      (ideal actuator-disk power grows like |f|^1.5); without thrusters: NaN;
+    - ``peak_thrust`` (N, max_j |f_j|), ``peak_tau`` (N or N m, max_i |tau_i|);
+    - ``saturated_fraction``: fraction of time any thruster's demand B_t^+ tau exceeds its limit;
+    - ``time_outside_s`` / ``fraction_outside``: time with the vehicle outside the config's
+      region (the task region, also for the point tracker and PD) by more than ``tolerance``
+      (m or rad; f_i > tolerance |grad f_i|);
+    - ``max_excursion``: largest f_i / |grad f_i| (about the distance outside, m or rad).
+    """
+    t, out = results.t, results.outputs
+    keep = t >= t_from - 1e-12
+    tk = t[keep]
+
+    def integral(y):
+        return _integral(tk, y[keep])
+
+    tau = out["tau_applied"] if "tau_applied" in out else out["tau"]
+    metrics = {"t_from": float(t_from), "duration_s": float(tk[-1] - tk[0]) if tk.size else 0.0,
+               "energy_tau2": integral(np.sum(tau**2, axis=1)),
+               "peak_tau": float(np.abs(tau[keep]).max()) if tk.size else 0.0}
+    limits = thruster_limits(config)
+    if "thrust" in out and out["thrust"].shape[1]:
+        f = out["thrust"]
+        metrics["energy_thrust15"] = integral(np.sum(np.abs(f) ** 1.5, axis=1))
+        metrics["peak_thrust"] = float(np.abs(f[keep]).max())
+        saturated = np.any(np.abs(out["thrust_demand"]) > limits, axis=1).astype(float)
+        metrics["saturated_fraction"] = integral(saturated) / max(metrics["duration_s"], 1e-300)
+    else:
+        metrics.update(energy_thrust15=float("nan"), peak_thrust=float("nan"), saturated_fraction=float("nan"))
+    f_task = out["task_f"] if "task_f" in out else out["f"]
+    grad = out["task_grad_norm"] if "task_grad_norm" in out else out["grad_norm"]
+    excursion = f_task / np.maximum(grad, 1e-12)
+    outside = np.any(f_task > tolerance * grad, axis=1).astype(float)
+    metrics["time_outside_s"] = integral(outside)
+    metrics["fraction_outside"] = metrics["time_outside_s"] / max(metrics["duration_s"], 1e-300)
+    metrics["max_excursion"] = float(excursion[keep].max()) if tk.size else 0.0
+    metrics["tolerance"] = tolerance
+    return metrics
+
+
 def compute_metrics(config: Config, results: Results) -> dict:
     """The metrics of ``metrics.json`` (plain Python types)."""
     t, out = results.t, results.outputs
@@ -135,6 +191,16 @@ def compute_metrics(config: Config, results: Results) -> dict:
         },
         "wall_time_s": {k: float(v) for k, v in results.timings.items()},
     }
+    plant = config.plant
+    # projection keeps V' <= the bound of eq. (22) (with theta_d inside the box); leakage does not
+    modified = (plant.current is not None or plant.thrusters is not None or config.controller.type == "pd"
+                or config.adaptation.leakage is not None)
+    if modified:
+        metrics["lyapunov"]["applicable"] = False
+        metrics["lyapunov"]["note"] = ("eq. (22) does not apply to this run (current, thrusters, PD or a modified "
+                                       "adaptive law); V is reported for information")
+    if "tau_applied" in out:
+        metrics["plant"] = energy_metrics(config, results, tolerance=config.metrics.entry_tolerance)
     clearance = pipe_clearance(config, results.eta)
     if clearance is not None:
         k = int(np.argmin(clearance))

@@ -159,3 +159,24 @@ class VehicleModel:
         M = self.mass_matrix(p)
         rhs = tau - self.coriolis_matrix(p, v) @ v - self.damping_matrix(p, v) @ v - self.restoring_forces(p, eta)
         return jacobian(eta) @ v, ca.solve(M, rhs)
+
+    def forward_dynamics_in_current(self, p, eta, v, tau, nu_c, nu_c_dot, added_mass):
+        """(eta', v') in an ocean current, Fossen (2011) eq. (10.1) with the relative velocity.
+
+        M_RB v' + M_A v_r' + C_RB(v) v + C_A(v_r) v_r + D(v_r) v_r + g(eta) = tau,
+        v_r = v - nu_c, v_r' = v' - nu_c', eta' = J(eta) v,
+
+        where nu_c is the current in the body frame (6x1, zero angular part), nu_c' its
+        rate along the motion, M_A = diag(added_mass) and M_RB = M - M_A.  C_RB and
+        C_A come from Fossen's ``m2c`` applied to M_RB and M_A separately; the rigid
+        body sees the absolute velocity, the added mass and the damping the velocity
+        relative to the water.  With nu_c = 0 this is :meth:`forward_dynamics` (C is
+        linear in M), up to rounding.
+        """
+        M = self.mass_matrix(p)
+        M_A = ca.diag(ca.DM(added_mass))
+        M_RB = M - M_A
+        v_r = v - nu_c
+        rhs = (tau - coriolis_matrix(M_RB, v) @ v - coriolis_matrix(M_A, v_r) @ v_r
+               - self.damping_matrix(p, v_r) @ v_r - self.restoring_forces(p, eta) + M_A @ nu_c_dot)
+        return jacobian(eta) @ v, ca.solve(M, rhs)

@@ -7,6 +7,7 @@ compiled, see :mod:`regiontrack.codegen`) many times.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -18,8 +19,11 @@ from .config import Config, ConfigError, load_config
 from .controller import ControlLaw, Gains, build_control_law, time_derivative
 from .expressions import parse_expression
 from .kinematics import jacobian, pitch_singularity_margin
+from .baselines import pd_gravity_law, point_tracking_config
+from .environment import CurrentModel, GaussMarkov
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
+from .thrusters import ThrusterModel, allocation_matrix, odin_layout
 
 __all__ = ["System", "build", "make_region"]
 
@@ -88,6 +92,13 @@ class System:
     - ``closed_loop``: t, x -> x_dot with x = [eta; v; theta_hat] and the true plant
     - ``lyapunov``: t, x -> V, V_dot_bound (eqs. 20, 22)
     - ``monitor``: t, x -> pitch_margin, grad_f (diagnostics of the Euler form and regions)
+    - ``task_region``: t, eta -> f, grad_norm: the config's own regions (for ``controller.type:
+      point`` the controller's ``f`` is the shrunk region's; this one measures the task)
+    - ``plant_outputs`` (only with ``plant.current`` or ``plant.thrusters``): t, x -> tau_applied,
+      thrust, thrust_demand, current (the force the plant receives, the thrusts, the unsaturated
+      allocation B_t^+ tau and the earth-frame current at the vehicle)
+
+    With a thruster lag the state is x = [eta; v; theta_hat; thrust] (``n_extra`` = 8 extra states).
     """
 
     config: Config
@@ -106,6 +117,12 @@ class System:
     theta_hat0: np.ndarray
     build_seconds: float = 0.0
     region_gains: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    task_region: ca.Function | None = None
+    plant_outputs: ca.Function | None = None
+    thrusters: ThrusterModel | None = None
+    current: CurrentModel | None = None
+    n_extra: int = 0
+    extra_state_names: list[str] = field(default_factory=list)
 
     @property
     def parameter_names(self) -> list[str]:
@@ -121,7 +138,12 @@ class System:
 
     @property
     def nx(self) -> int:
-        return 12 + self.n_theta
+        return 12 + self.n_theta + self.n_extra
+
+    @property
+    def has_plant_extensions(self) -> bool:
+        """True when the plant has a current or thrusters (``plant_outputs`` exists)."""
+        return self.plant_outputs is not None
 
     @property
     def n_regions(self) -> int:
@@ -153,7 +175,11 @@ def build(cfg) -> System:
         split = split_parameters(model, cfg.adaptation.parameters)
     except ValueError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
-    regions = [make_region(r) for r in cfg.regions]
+    task_regions = [make_region(r) for r in cfg.regions]
+    if cfg.controller.type == "point":   # the same law on regions shrunk to their centres
+        regions = [make_region(r) for r in point_tracking_config(cfg).regions]
+    else:
+        regions = task_regions
     if _interior_point(regions) is None:
         raise ConfigError([("regions", "the regions have no common interior: no point satisfies all "
                                        "f_i < 0 at once (check centers, widths and half-spaces)")])
@@ -175,6 +201,11 @@ def build(cfg) -> System:
         law = build_control_law(model, split, regions, eta_o, S, t, gains)
     except NonlinearParametrizationError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
+    if cfg.controller.type == "pd":
+        Kd = cfg.controller.Kd if cfg.controller.Kd is not None else cfg.controller.Kv
+        law = pd_gravity_law(law, model, model.parameter_values, cfg.controller.Kp, Kd)
+    theta_hat0 = _initial_estimate(cfg, split)
+    law = _robust_adaptation(cfg, law, split, gains, theta_hat0)
 
     eta, v, theta_hat = law.eta, law.v, law.theta_hat
     tau_sym = ca.SX.sym("tau", 6)
@@ -196,12 +227,20 @@ def build(cfg) -> System:
         ["tau", "theta_hat_dot", "s", "vr", "vr_dot", "dxi", "f", "eta_o", "P"],
     )
 
-    # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat])
+    # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat],
+    # then the thrusts when they lag); without plant options this is exactly the paper's plant
     p_true = ca.DM(model.parameter_values)
-    eta_dot, v_dot = model.forward_dynamics(p_true, eta, v, law.tau)
-    x = ca.vertcat(eta, v, theta_hat)
-    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot)
+    plant = _build_plant(cfg, model, p_true, t, eta, v, law.tau)
+    eta_dot, v_dot = plant["eta_dot"], plant["v_dot"]
+    x = ca.vertcat(eta, v, theta_hat, plant["extra"])
+    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot, plant["extra_dot"])
     closed_loop = ca.Function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
+    plant_outputs = None
+    if plant["extended"]:
+        plant_outputs = ca.Function(
+            "plant_outputs", [t, x],
+            [plant["tau_applied"], plant["thrust"], plant["thrust_demand"], plant["current"]],
+            ["t", "x"], ["tau_applied", "thrust", "thrust_demand", "current"])
 
     # eq. (20) with the true M and theta_d, and the right side of eq. (22)
     M_true = model.mass_matrix(p_true)
@@ -217,8 +256,15 @@ def build(cfg) -> System:
                           ["t", "x"], ["pitch_margin", "grad_f"])
 
     eta0 = cfg.initial_state.eta_values()
-    theta_hat0 = _initial_estimate(cfg, split)
-    x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0])
+    x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
+                         np.zeros(plant["extra"].numel())])   # thrusters start at rest
+
+    if cfg.controller.type == "point":
+        f_task, grad_task = _region_functions(task_regions, S @ law.d_eta)
+    else:
+        f_task, grad_task = law.f, law.grad_f
+    task_region = ca.Function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2(grad_task**2))],
+                              ["t", "eta"], ["f", "grad_norm"])
 
     return System(
         config=cfg, model=model, regions=regions, split=split, law=law, gains=gains,
@@ -226,7 +272,92 @@ def build(cfg) -> System:
         lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
         build_seconds=time.perf_counter() - start,
         region_gains=np.array([k for r in regions for k in r.gains()]),
+        task_region=task_region, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
+        current=plant["current_model"], n_extra=int(plant["extra"].numel()),
+        extra_state_names=plant["extra_names"],
     )
+
+
+def _region_functions(regions: list[rg.Region], d_eta_scaled):
+    """f and df/d dEtaS of ``regions`` at the scaled error (as in the control law)."""
+    d = ca.SX.sym("dEtaS", 6)
+    f_of_d = ca.vertcat(*[fi for region in regions for fi in region.functions(d)])
+    f, grad = ca.substitute([f_of_d, ca.jacobian(f_of_d, d)], [d], [d_eta_scaled])
+    return f, grad
+
+
+def _robust_adaptation(cfg: Config, law: ControlLaw, split: ParameterSplit, gains: Gains,
+                       theta_hat0: np.ndarray) -> ControlLaw:
+    """Apply the optional leakage, then the optional projection, to theta_hat' (eq. 18)."""
+    from .adaptation import leak, project, resolve_bounds
+
+    ad = cfg.adaptation
+    if cfg.controller.type == "pd" or (ad.leakage is None and ad.projection is None) or not split.names:
+        return law
+    rate = law.theta_hat_dot
+    if ad.leakage is not None:
+        target = theta_hat0 if ad.leakage.target == "initial" else split.true_values
+        rate = leak(rate, law.theta_hat, law.sliding, gains.Ld, ad.leakage.type, ad.leakage.gain, target)
+    if ad.projection is not None:
+        lo, hi = resolve_bounds(ad.projection.bounds, split.names, split.true_values)
+        outside = [n for n, a, b, x in zip(split.names, lo, hi, theta_hat0) if not a <= x <= b]
+        if outside:
+            raise ConfigError([("adaptation.projection.bounds",
+                                f"the initial estimate of {outside} lies outside the projection box")])
+        rate = project(rate, law.theta_hat, lo, hi, ad.projection.margin)
+    return dataclasses.replace(law, theta_hat_dot=rate)
+
+
+def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_command) -> dict:
+    """The plant's right side with the optional current and thrusters (see :class:`System`)."""
+    pc = cfg.plant
+    out = {"extended": pc.current is not None or pc.thrusters is not None, "extra": ca.SX(0, 1),
+           "extra_dot": ca.SX(0, 1), "extra_names": [], "thrusters": None, "current_model": None}
+    tau = tau_command
+    thrust = demand = ca.SX(0, 1)
+    if pc.thrusters is not None:
+        tc = pc.thrusters
+        if tc.positions is None:
+            positions, directions = odin_layout(tc.lever_arm)
+        else:
+            positions, directions = np.array(tc.positions), np.array(tc.directions)
+        try:
+            thrusters = ThrusterModel(allocation_matrix(positions, directions), tc.limit, tc.time_constant)
+        except ValueError as exc:
+            raise ConfigError([("plant.thrusters", str(exc))]) from None
+        demand = thrusters.allocate(tau_command)
+        command = thrusters.saturate(demand)
+        if thrusters.time_constant:
+            thrust = ca.SX.sym("thrust", thrusters.n)
+            out["extra"], out["extra_dot"] = thrust, thrusters.lag_rate(thrust, command)
+            out["extra_names"] = [f"thrust[{j}]" for j in range(thrusters.n)]
+        else:
+            thrust = command
+        tau = thrusters.force(thrust)
+        out["thrusters"] = thrusters
+    current = ca.SX.zeros(3)
+    if pc.current is not None:
+        cc = pc.current
+        gm = None
+        if cc.gauss_markov is not None:
+            g = cc.gauss_markov
+            gm = GaussMarkov(np.broadcast_to(np.asarray(g.sigma, dtype=float), (3,)).tolist(),
+                             g.time_constant, g.seed, g.sample_time)
+        model_c = CurrentModel(cc.velocity, gm, cc.depth_factor, cfg.simulation.duration)
+        M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(pc.added_mass)
+        if np.any(M_RB <= 0):
+            raise ConfigError([("plant.added_mass", f"exceeds the vehicle's mass matrix: M - M_A = {list(M_RB)} "
+                                                    "must be positive (the rigid-body part)")])
+        nu_c = model_c.body_velocity(t, eta)
+        nu_c_dot = model_c.body_velocity_rate(t, eta, v)
+        eta_dot, v_dot = model.forward_dynamics_in_current(p_true, eta, v, tau, nu_c, nu_c_dot, pc.added_mass)
+        current = model_c.earth_velocity(t, eta[2])
+        out["current_model"] = model_c
+    else:
+        eta_dot, v_dot = model.forward_dynamics(p_true, eta, v, tau)
+    out.update(eta_dot=eta_dot, v_dot=v_dot, tau_applied=tau, thrust=thrust, thrust_demand=demand,
+               current=current)
+    return out
 
 
 def _initial_estimate(cfg: Config, split: ParameterSplit) -> np.ndarray:
