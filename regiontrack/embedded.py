@@ -512,6 +512,14 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     report = ExportReport(out_dir=out.resolve(), config_name=cfg.name, precision=precision, target=target,
                           parameter_names=system.parameter_names)
 
+    if system.has_plant_extensions:
+        report.messages.append(
+            "the config's ocean current / thrusters are not exported: the SIL plant (rt_plant_*) and the "
+            "example are the nominal model of eq. (2); the controller is exported as configured")
+        if verify_trajectory:
+            raise EmbeddedExportError("--verify compares with the Python runner, whose plant has the config's "
+                                      "current/thrusters; the exported SIL plant does not: drop --verify "
+                                      "or the plant section")
     functions = export_functions(system)
     generated = {}
     for name, function in functions.items():
@@ -611,7 +619,7 @@ def _sim_config_header(system, cfg, precision, rt_version) -> str:
         f"#define RT_SIM_MIN_COS_PITCH {math.cos(PITCH_LIMIT)!r}  /* |cos theta| below this: Euler singularity */",
         f"/* x0 = [eta0; v0; theta_hat0] (config initial_state and adaptation.initial_estimate) */",
         "#define RT_SIM_X0_INIT { \\",
-        "    " + _c_list(system.x0, precision, indent="    ").replace("\n", " \\\n") + " \\",
+        "    " + _c_list(system.x0[:12 + system.n_theta], precision, indent="    ").replace("\n", " \\\n") + " \\",
         "}",
         "",
         "#endif /* RT_SIM_CONFIG_H */",

@@ -549,3 +549,15 @@ def test_export_controller_validates_choices(tmp_path):
         em.export_controller(REPO / "configs/paper_cube.yaml", tmp_path, precision="half", measure=False)
     with pytest.raises(ValueError, match="target"):
         em.export_controller(REPO / "configs/paper_cube.yaml", tmp_path, target="avr", measure=False)
+
+
+def test_a_config_with_current_and_thrusters_exports_its_controller(workspace):
+    """The plant extensions are not exported (the note says so); the controller and example still build."""
+    cfg = rt.load_config(REPO / "configs" / "cube_ocean.yaml")
+    system = rt.build(cfg)
+    assert system.nx > 12 + system.n_theta      # thruster lag states
+    report = em.export_controller(cfg, workspace / "ocean", precision="double", measure=True, emulate=False)
+    assert report.host_build and report.tau_check["max_rel"] < 1e-12
+    assert any("not exported" in m for m in report.messages)
+    with pytest.raises(em.EmbeddedExportError, match="--verify"):
+        em.export_controller(cfg, workspace / "ocean2", measure=True, emulate=False, verify_trajectory=True)
