@@ -458,7 +458,7 @@ class RegionTrackingLaw:
     """
 
     def __init__(self, functions, alpha, time_law, arithmetic, parameters=None):
-        A = self.A = arithmetic
+        self.A = arithmetic
         self.time_law = time_law
         self.functions = list(functions)
         self._float_data = {

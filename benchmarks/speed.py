@@ -44,10 +44,8 @@ import copy
 import csv
 import hashlib
 import json
-import math
 import os
 import platform
-import resource
 import shutil
 import statistics
 import subprocess

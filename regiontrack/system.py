@@ -16,9 +16,9 @@ import numpy as np
 
 from . import regions as rg
 from .config import Config, ConfigError, load_config
-from .controller import ControlLaw, Gains, build_control_law, time_derivative
+from .controller import ControlLaw, Gains, build_control_law
 from .expressions import parse_expression
-from .kinematics import jacobian, pitch_singularity_margin
+from .kinematics import pitch_singularity_margin
 from .baselines import pd_gravity_law, point_tracking_config
 from .environment import CurrentModel, GaussMarkov
 from .model import VehicleModel
