@@ -19,7 +19,8 @@ NumPy.  States are drawn inside the region, outside it, and within 1e-6 of its
 boundary, on both paper configs.
 
 Outputs (in ``benchmarks/results/``): ``derivatives.md`` (tables),
-``derivatives.csv`` (every error), ``derivatives_step_sweep.png``.
+``derivatives.csv`` (every error), ``derivatives_step_sweep.png``; with
+``--quick`` the same as ``derivatives_quick.*``.
 
 Run from the repository root::
 
@@ -777,15 +778,15 @@ def main(argv=None) -> int:
             tie = tie_diagnostic(impl)
 
     agg = aggregate(rows)
-    write_csv(rows, args.out / "derivatives.csv")
-    plot_sweep(agg, config_names, args.out / "derivatives_step_sweep.png")
+    stem = "derivatives_quick" if args.quick else "derivatives"   # --quick never overwrites the full results
+    write_csv(rows, args.out / f"{stem}.csv")
+    plot_sweep(agg, config_names, args.out / f"{stem}_step_sweep.png")
     elapsed = time.perf_counter() - start
     report = render_report(args, agg, aggregate_median(rows), config_names, counts, timings, gaps, values, checks, crossing, tie,
                            n_states, repeats, elapsed)
-    (args.out / "derivatives.md").write_text(report)
+    (args.out / f"{stem}.md").write_text(report)
     print(report)
-    print(f"\nwrote {args.out / 'derivatives.md'}, derivatives.csv, derivatives_step_sweep.png "
-          f"in {elapsed:.1f} s")
+    print(f"\nwrote {args.out / (stem + '.md')}, {stem}.csv, {stem}_step_sweep.png in {elapsed:.1f} s")
     return 0
 
 
@@ -871,7 +872,7 @@ def render_report(args, agg, median, configs, counts, timings, gaps, values, che
         "",
         sweep_table(agg, configs, "dxi_dot", "FD central"),
         "",
-        "![error vs step](derivatives_step_sweep.png)",
+        f"![error vs step](derivatives{'_quick' if args.quick else ''}_step_sweep.png)",
         "",
         "## Boundary states",
         "",
