@@ -27,3 +27,30 @@ def config_dict(name: str, **simulation) -> dict:
     cfg = copy.deepcopy(rt.load_config(CONFIGS / f"{name}.yaml").model_dump())
     cfg["simulation"].update(simulation)
     return cfg
+
+
+def configured(name: str, **sections) -> dict:
+    """configs/<name>.yaml as a dict, each given section merged in (dicts) or replaced."""
+    import regiontrack as rt
+
+    cfg = copy.deepcopy(rt.load_config(CONFIGS / f"{name}.yaml").model_dump())
+    for key, value in sections.items():
+        if isinstance(value, dict) and isinstance(cfg.get(key), dict):
+            cfg[key].update(copy.deepcopy(value))
+        else:
+            cfg[key] = copy.deepcopy(value)
+    return cfg
+
+
+def minimal_config(**overrides) -> dict:
+    """A minimal valid config written out by hand (the paper's cube), top-level keys replaced."""
+    cfg = {
+        "controller": {"Kv": [500, 500, 500, 10, 10, 10], "alpha": 1},
+        "reference": {"eta_o": ["5 + sin(0.1*t)", "-2 + cos(0.1*t)", "3 + 0.05*t", 0, 0, 0]},
+        "regions": [{"type": "box", "half_widths": [0.3, 0.3, 0.3, 0.05, 0.05, 0.05],
+                     "kp": [1000, 1000, 1000, 3000, 3000, 3000]}],
+        "initial_state": {"eta": [7, -3, 1, "pi/18", "-pi/18", "pi/12"]},
+        "simulation": {"duration": 65},
+    }
+    cfg.update(copy.deepcopy(overrides))
+    return cfg

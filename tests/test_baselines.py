@@ -4,7 +4,6 @@ Checked against: the region tracker's own far-field gradient (the point tracker 
 the Slotine-Li form dXi = K d with K = 2 kp L, and the PD + g formula written out in NumPy.
 """
 
-import copy
 from pathlib import Path
 
 import numpy as np
@@ -12,18 +11,9 @@ import pytest
 
 import regiontrack as rt
 from regiontrack.baselines import point_tracking_config
+from conftest import configured
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
-
-
-def load(name, **sections):
-    cfg = copy.deepcopy(rt.load_config(CONFIGS / f"{name}.yaml").model_dump())
-    for key, value in sections.items():
-        if isinstance(value, dict) and isinstance(cfg.get(key), dict):
-            cfg[key].update(copy.deepcopy(value))
-        else:
-            cfg[key] = copy.deepcopy(value)
-    return cfg
 
 
 def outputs(system, t, eta, v=None, theta_hat=None):
@@ -40,7 +30,7 @@ def eta_o(system, t):
 @pytest.mark.parametrize("name", ["cube", "pipe"])
 def test_point_tracker_keeps_the_far_field_gradient(name):
     region = rt.build(CONFIGS / f"{name}.yaml")
-    point = rt.build(load(name, controller={"type": "point"}))
+    point = rt.build(configured(name, controller={"type": "point"}))
     rng = np.random.default_rng(0)
     for _ in range(50):
         t = rng.uniform(0, 60)
@@ -54,7 +44,7 @@ def test_point_tracker_keeps_the_far_field_gradient(name):
 
 def test_point_tracker_is_slotine_li_near_the_point():
     """dXi = K d per coordinate with K = 2 kp L of the cube's boxes, from ~2 mm to far away."""
-    point = rt.build(load("cube", controller={"type": "point"}))
+    point = rt.build(configured("cube", controller={"type": "point"}))
     K = np.r_[[2 * 20 * 0.0125] * 3, [2 * 200 * 0.003] * 3]
     eps_delta = 2e-3
     rng = np.random.default_rng(1)
@@ -72,7 +62,7 @@ def test_point_tracker_is_slotine_li_near_the_point():
 
 def test_point_tracker_measures_the_task_region():
     region = rt.build(CONFIGS / "cube.yaml")
-    point = rt.build(load("cube", controller={"type": "point"}))
+    point = rt.build(configured("cube", controller={"type": "point"}))
     rng = np.random.default_rng(2)
     for _ in range(20):
         t = rng.uniform(0, 60)
@@ -84,7 +74,7 @@ def test_point_tracker_measures_the_task_region():
 
 
 def test_point_transform_of_ellipsoids_depth_bands_and_intersections():
-    cfg = load("cube", regions=[
+    cfg = configured("cube", regions=[
         {"type": "intersection", "potential_limit": 0.05, "regions": [
             {"type": "ellipsoid", "semi_axes": [0.8, 0.4, 0.3], "kp": 50},
             {"type": "depth_band", "z_min": -0.3, "z_max": 0.3, "kp": 80}]},
@@ -110,7 +100,7 @@ def test_point_transform_of_ellipsoids_depth_bands_and_intersections():
 ])
 def test_point_transform_refuses_what_it_cannot_shrink(regions, message):
     with pytest.raises(rt.ConfigError, match=message):
-        rt.build(load("cube", controller={"type": "point"}, regions=regions))
+        rt.build(configured("cube", controller={"type": "point"}, regions=regions))
 
 
 def np_J(eta):
@@ -120,7 +110,7 @@ def np_J(eta):
 
 def test_pd_plus_gravity_is_the_documented_law():
     Kp, Kd = [250, 250, 250, 24, 24, 24], [500, 500, 400, 20, 20, 10]
-    pd = rt.build(load("cube", controller={"type": "pd", "Kp": Kp, "Kd": Kd}))
+    pd = rt.build(configured("cube", controller={"type": "pd", "Kp": Kp, "Kd": Kd}))
     from test_plant import np_g
     rng = np.random.default_rng(4)
     for _ in range(30):
@@ -134,7 +124,7 @@ def test_pd_plus_gravity_is_the_documented_law():
         assert np.allclose(out["tau"], expected, rtol=1e-12, atol=1e-10)
         assert np.all(out["theta_hat_dot"] == 0)
     # Kd defaults to Kv
-    pd_default = rt.build(load("cube", controller={"type": "pd", "Kp": Kp}))
+    pd_default = rt.build(configured("cube", controller={"type": "pd", "Kp": Kp}))
     Kv = pd_default.config.controller.Kv
     eta = eta_o(pd_default, 1.0) + 0.1
     v = np.full(6, 0.2)
@@ -145,7 +135,7 @@ def test_pd_plus_gravity_is_the_documented_law():
 
 def test_controller_type_config_checks():
     with pytest.raises(rt.ConfigError, match="needs Kp"):
-        rt.load_config(load("cube", controller={"type": "pd"}))
+        rt.load_config(configured("cube", controller={"type": "pd"}))
     with pytest.raises(rt.ConfigError, match="only by controller.type pd"):
-        rt.load_config(load("cube", controller={"Kp": [1] * 6}))
+        rt.load_config(configured("cube", controller={"Kp": [1] * 6}))
     assert rt.load_config(CONFIGS / "cube.yaml").controller.type == "region"

@@ -7,7 +7,6 @@
   at random states inside and outside the region, for many regions and scalings.
 """
 
-import copy
 from functools import lru_cache
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import pytest
 import regiontrack as rt
 
 from test_model import np_regressor9  # the odin.md 4.2 columns, written out once
+from conftest import minimal_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 N_STATES = 200
@@ -26,20 +26,6 @@ VR_DOT_RTOL = 1e-6
 
 
 # ----------------------------------------------------------------------------- configs
-def base_config(**overrides):
-    """A minimal valid config (the paper's cube), with top-level keys replaced."""
-    cfg = {
-        "controller": {"Kv": [500, 500, 500, 10, 10, 10], "alpha": 1},
-        "reference": {"eta_o": ["5 + sin(0.1*t)", "-2 + cos(0.1*t)", "3 + 0.05*t", 0, 0, 0]},
-        "regions": [{"type": "box", "half_widths": [0.3, 0.3, 0.3, 0.05, 0.05, 0.05],
-                     "kp": [1000, 1000, 1000, 3000, 3000, 3000]}],
-        "initial_state": {"eta": [7, -3, 1, "pi/18", "-pi/18", "pi/12"]},
-        "simulation": {"duration": 65},
-    }
-    cfg.update(copy.deepcopy(overrides))
-    return cfg
-
-
 ORIENTATION_BOX = {"type": "box", "coordinates": ["phi", "theta", "psi"],
                    "half_widths": [0.05, 0.05, 0.05], "kp": [700, 700, 700]}
 
@@ -65,55 +51,55 @@ S_FULL_T = [
 CONFIG_CASES = {
     "paper_cube": CONFIGS / "paper_cube.yaml",
     "paper_pipe": CONFIGS / "paper_pipe.yaml",
-    "full_S_constant": base_config(
+    "full_S_constant": minimal_config(
         reference={"eta_o": ["5 + sin(0.1*t)", "-2 + cos(0.1*t)", "3 + 0.05*t", 0, 0, "0.01*t"],
                    "scaling": S_FULL}),
-    "full_S_time_varying": base_config(
+    "full_S_time_varying": minimal_config(
         reference={"eta_o": ["5 - 0.1*t", "-2", "3 + 0.2*sin(0.3*t)", 0, 0, 0], "scaling": S_FULL_T},
         regions=[{"type": "sphere", "radius": 1.2, "kp": 2000}, ORIENTATION_BOX]),
-    "sphere_and_box": base_config(
+    "sphere_and_box": minimal_config(
         reference={"eta_o": ["5 - 0.1*t", -2, 3, 0, 0, 0], "scaling": ["1 + 0.1*t"] * 3 + [1, 1, 1]},
         regions=[{"type": "sphere", "radius": 1.2, "kp": 2000},
                  {"type": "box", "coordinates": ["x", "y", "z", "psi"], "half_widths": [1.0, 0.5, 0.8, 0.1],
                   "kp": [300, 300, 300, 50], "center": [0.2, 0, 0, 0]}]),
-    "ellipsoid": base_config(
+    "ellipsoid": minimal_config(
         reference={"eta_o": ["2 + 0.3*t", "sin(0.2*t)", "3", 0, 0, "0.1*t"],
                    "scaling": ["1 + 0.5*sin(0.1*t)", 1, "exp(0.01*t)", 1, 1, 1]},
         regions=[{"type": "ellipsoid", "semi_axes": [1.5, 0.6, 0.4], "kp": 800, "center": [0.1, 0, -0.1]},
                  ORIENTATION_BOX]),
-    "cylinder": base_config(
+    "cylinder": minimal_config(
         reference={"eta_o": ["0.2*t", -2, 3, 0, 0, 0], "scaling": [1, "1 + 0.05*t", "1 + 0.05*t", 1, 1, 1]},
         regions=[{"type": "cylinder", "axis": "x", "radius": 0.9, "kp": 1500, "center": [0.1, -0.2]}]),
-    "half_space": base_config(
+    "half_space": minimal_config(
         regions=[{"type": "half_space", "normal": {"x": 1.0, "z": -0.5, "psi": 0.3}, "offset": 0.2,
                   "kp": 400}]),
-    "depth_band": base_config(
+    "depth_band": minimal_config(
         reference={"eta_o": ["t", 0, "2 + 0.1*t", 0, 0, 0], "scaling": [1, 1, "2 - exp(-0.1*t)", 1, 1, 1]},
         regions=[{"type": "depth_band", "z_min": -0.5, "z_max": 0.7, "kp": 900}, ORIENTATION_BOX]),
-    "intersection": base_config(
+    "intersection": minimal_config(
         regions=[{"type": "intersection", "regions": [
             {"type": "sphere", "radius": 1.0, "kp": 1000},
             {"type": "half_space", "normal": {"y": 1.0}, "offset": 0.3, "kp": 200},
             {"type": "depth_band", "z_min": -0.4, "z_max": 0.6, "kp": 500}]},
             ORIENTATION_BOX]),
-    "subset_adapted": base_config(
+    "subset_adapted": minimal_config(
         vehicle={"parameters": {"xgW_minus_xbB": 0.5, "ygW_minus_ybB": -0.3}},
         adaptation={"parameters": ["m_T", "d_Lt", "W_minus_B"], "gain": [5, 10, 20],
                     "initial_estimate": {"m_T": 100.0, "d_Lt": 10.0}},
         controller={"Kv": [300, 200, 100, 20, 10, 5], "alpha": 2.5},
         reference={"eta_o": ["5 - 0.1*t", -2, 3, 0, 0, 0], "scaling": ["1 + 0.1*t"] * 3 + [1, 1, 1]},
         regions=[{"type": "sphere", "radius": 1.2, "kp": 2000}, ORIENTATION_BOX]),
-    "potential_limit": base_config(
+    "potential_limit": minimal_config(
         regions=[{"type": "box", "half_widths": [0.3, 0.3, 0.3, 0.05, 0.05, 0.05],
                   "kp": [1000, 1000, 1000, 3000, 3000, 3000], "potential_limit": 0.02}]),
-    "potential_limit_mixed": base_config(
+    "potential_limit_mixed": minimal_config(
         reference={"eta_o": ["5 - 0.1*t", -2, 3, 0, 0, 0], "scaling": ["1 + 0.1*t"] * 3 + [1, 1, 1]},
         regions=[{"type": "intersection", "potential_limit": 0.5, "regions": [
                      {"type": "sphere", "radius": 1.2, "kp": 2000},
                      {"type": "half_space", "normal": {"x": 1.0}, "offset": 0.5, "kp": 100}]},
                  dict(ORIENTATION_BOX, potential_limit=0.001),
                  {"type": "cylinder", "axis": "z", "radius": 1.0, "kp": 300}]),
-    "nothing_adapted": base_config(
+    "nothing_adapted": minimal_config(
         adaptation={"parameters": []},
         regions=[{"type": "sphere", "radius": 0.8, "kp": 1000}, ORIENTATION_BOX]),
 }

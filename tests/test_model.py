@@ -1,7 +1,6 @@
 """The ODIN model of eq. (2) and the regressor of eqs. (3)/(16), against a NumPy
 re-implementation of the formulas in shared/research/odin.md (sections 3 and 4.2)."""
 
-import copy
 from pathlib import Path
 
 import casadi as ca
@@ -17,6 +16,8 @@ from regiontrack.parameters import (
     regressor,
     split_parameters,
 )
+
+from conftest import minimal_config
 
 # ----------------------------------------------------------------------------- NumPy model
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -94,19 +95,6 @@ def rel(a, b):
 
 
 # ----------------------------------------------------------------------------- configs
-def base_config(**overrides):
-    cfg = {
-        "controller": {"Kv": [500, 500, 500, 10, 10, 10], "alpha": 1},
-        "reference": {"eta_o": ["5 + sin(0.1*t)", "-2 + cos(0.1*t)", "3 + 0.05*t", 0, 0, 0]},
-        "regions": [{"type": "box", "half_widths": [0.3, 0.3, 0.3, 0.05, 0.05, 0.05],
-                     "kp": [1000, 1000, 1000, 3000, 3000, 3000]}],
-        "initial_state": {"eta": [7, -3, 1, "pi/18", "-pi/18", "pi/12"]},
-        "simulation": {"duration": 10},
-    }
-    cfg.update(copy.deepcopy(overrides))
-    return cfg
-
-
 NONLINEAR_VEHICLE = {"parameters": {"m": 125, "k": 1.5},
                      "structure": {"mass": ["m*k", "m*k", "m*k", "I_T", "I_T", "I_T"]}}
 
@@ -277,7 +265,7 @@ def test_nonlinear_parametrization_is_rejected_by_the_regressor():
 
 
 def test_nonlinear_parametrization_config_raises_a_clear_error():
-    cfg = base_config(vehicle=NONLINEAR_VEHICLE, adaptation={"parameters": ["m", "k"]})
+    cfg = minimal_config(vehicle=NONLINEAR_VEHICLE, adaptation={"parameters": ["m", "k"]})
     rt.load_config(cfg)  # the schema itself is fine
     with pytest.raises(ConfigError) as info:
         rt.build(cfg)
@@ -287,7 +275,7 @@ def test_nonlinear_parametrization_config_raises_a_clear_error():
 
 
 def test_same_structure_adapting_one_factor_builds_with_a_correct_regressor():
-    cfg = base_config(vehicle=NONLINEAR_VEHICLE, adaptation={"parameters": ["m"]})
+    cfg = minimal_config(vehicle=NONLINEAR_VEHICLE, adaptation={"parameters": ["m"]})
     system = rt.build(cfg)
     assert system.parameter_names == ["m"]
     assert np.array_equal(system.theta_true, [125.0])

@@ -11,7 +11,6 @@ Each check is against an independent computation:
 - finite differences for the C^1 property of the bounded-gradient potential.
 """
 
-import copy
 from functools import lru_cache
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from regiontrack.environment import CurrentModel, GaussMarkov, gauss_markov_samp
 from regiontrack.model import ODIN_PARAMETERS, VehicleModel
 from regiontrack.simulation import Simulator, state_names
 from regiontrack.thrusters import ThrusterModel, allocation_matrix, odin_layout
+from conftest import configured
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 M_T, I_T = 190.46, 6.20
@@ -32,16 +32,6 @@ M_A = np.array([65.46, 65.46, 65.46, 0, 0, 0])
 D_L = np.array([25, 25, 25, 5, 5, 5.0])
 D_Q = np.array([94, 94, 125, 3, 3, 3.0])
 W_B, ZW = -9.81, 61.31
-
-
-def load(name, **sections):
-    cfg = copy.deepcopy(rt.load_config(CONFIGS / f"{name}.yaml").model_dump())
-    for key, value in sections.items():
-        if isinstance(value, dict) and isinstance(cfg.get(key), dict):
-            cfg[key].update(copy.deepcopy(value))
-        else:
-            cfg[key] = copy.deepcopy(value)
-    return cfg
 
 
 @lru_cache(maxsize=None)
@@ -144,7 +134,7 @@ def cube_states(system, n, seed):
 def test_default_plant_section_is_the_papers_plant_bit_for_bit(name):
     """No current, no thrusters: explicit `plant: {}` builds exactly the original closed loop."""
     old = rt.build(CONFIGS / f"{name}.yaml")
-    new = rt.build(load(name, plant={}))
+    new = rt.build(configured(name, plant={}))
     assert new.nx == old.nx == 12 + old.n_theta and new.n_extra == 0
     assert new.plant_outputs is None and old.plant_outputs is None
     assert str(new.closed_loop) == str(old.closed_loop)
@@ -169,7 +159,7 @@ def test_zero_current_and_ideal_thrusters_reproduce_the_old_plant():
     """The relative-velocity code path with v_c = 0 and unsaturated, lag-free thrusters
     (B_t B_t^+ tau = tau) gives the old plant up to rounding."""
     old = cube_system()
-    new = rt.build(load("cube", plant={"current": {"velocity": [0, 0, 0]}, "thrusters": {"limit": 1e9}}))
+    new = rt.build(configured("cube", plant={"current": {"velocity": [0, 0, 0]}, "thrusters": {"limit": 1e9}}))
     assert new.nx == old.nx
     states = cube_states(old, 40, seed=2)
     a, b = closed_loop_rows(old, states), closed_loop_rows(new, states)
@@ -270,7 +260,7 @@ def test_uniform_current_is_galilean():
 
 def test_the_controller_does_not_know_the_current():
     plain = cube_system()
-    wet = rt.build(load("cube", plant={"current": {"velocity": [0.2, -0.1, 0.0],
+    wet = rt.build(configured("cube", plant={"current": {"velocity": [0.2, -0.1, 0.0],
                                                    "gauss_markov": {"sigma": 0.05, "seed": 3}}}))
     for t, x in cube_states(plain, 10, seed=5):
         a = [np.array(z) for z in plain.controller(t, x[:6], x[6:12], x[12:])]
@@ -331,7 +321,7 @@ def test_saturated_thrusts_never_exceed_their_limits():
 @pytest.fixture(scope="module")
 def saturated_run(tmp_path_factory):
     """The cube with slow, weak, lagging thrusters in a current: saturation for seconds."""
-    cfg = load("cube", plant={"current": {"velocity": [0.0, 0.3, 0.0]},
+    cfg = configured("cube", plant={"current": {"velocity": [0.0, 0.3, 0.0]},
                               "thrusters": {"limit": 25.0, "time_constant": 0.2}},
                simulation={"duration": 15.0})
     system = rt.build(cfg)
@@ -369,7 +359,7 @@ def test_projection_rate_on_and_inside_the_faces():
 
 def _projected_run(tmp_path, projection):
     # a large adaptation gain, weak thrusters and a strong current make the estimates wander
-    cfg = load("cube", plant={"current": {"velocity": [0.0, 0.3, 0.0]}, "thrusters": {"limit": 25.0}},
+    cfg = configured("cube", plant={"current": {"velocity": [0.0, 0.3, 0.0]}, "thrusters": {"limit": 25.0}},
                adaptation={"gain": 400.0, "initial_estimate": 0.8, "projection": projection},
                simulation={"duration": 20.0})
     system = rt.build(cfg)
@@ -397,7 +387,7 @@ def test_projection_keeps_theta_hat_inside_its_box(tmp_path):
 
 def test_projection_rejects_an_initial_estimate_outside_the_box():
     with pytest.raises(rt.ConfigError, match="outside the projection box"):
-        rt.build(load("cube", adaptation={"initial_estimate": 0.5, "projection": {"bounds": [0.8, 1.5]}}))
+        rt.build(configured("cube", adaptation={"initial_estimate": 0.5, "projection": {"bounds": [0.8, 1.5]}}))
 
 
 @pytest.mark.parametrize("remedy", [
@@ -407,7 +397,7 @@ def test_projection_rejects_an_initial_estimate_outside_the_box():
 def test_projection_keeps_the_lyapunov_inequality(remedy):
     """With theta_d inside the box (shrunk by the layer), projection only removes decrease:
     dV/dt <= -s^T Kv s - s^T D s - alpha dXi^T dXi, with equality where it is inactive."""
-    system = rt.build(load("cube", adaptation=remedy))
+    system = rt.build(configured("cube", adaptation=remedy))
     F = vdot_function(system)
     active = 0
     rng = np.random.default_rng(9)
@@ -440,7 +430,7 @@ def vdot_function(system):
 @pytest.mark.parametrize("kind", ["sigma", "e"])
 def test_leakage_is_the_documented_modification(kind):
     base = cube_system()
-    leaky = rt.build(load("cube", adaptation={"leakage": {"type": kind, "gain": 0.3}}))
+    leaky = rt.build(configured("cube", adaptation={"leakage": {"type": kind, "gain": 0.3}}))
     for t, x in cube_states(base, 10, seed=11):
         a = np.array(base.controller(t, x[:6], x[6:12], x[12:])[1]).ravel()
         out = leaky.controller(t, x[:6], x[6:12], x[12:])
@@ -486,9 +476,9 @@ def test_bounded_gradient_potential_is_c1_at_its_threshold():
 LIMIT_CASES = {
     "cube": CONFIGS / "cube.yaml",
     "pipe": CONFIGS / "pipe.yaml",
-    "point_cube": load("cube", controller={"type": "point"}),
-    "point_pipe": load("pipe", controller={"type": "point"}),
-    "limited_ellipsoid_intersection": load("cube", regions=[
+    "point_cube": configured("cube", controller={"type": "point"}),
+    "point_pipe": configured("pipe", controller={"type": "point"}),
+    "limited_ellipsoid_intersection": configured("cube", regions=[
         {"type": "intersection", "potential_limit": 0.05, "regions": [
             {"type": "ellipsoid", "semi_axes": [0.8, 0.4, 0.3], "kp": 50},
             {"type": "depth_band", "z_min": -0.3, "z_max": 0.3, "kp": 80}]},
@@ -555,7 +545,7 @@ def test_current_model_interpolates_the_seeded_table():
 
 def test_seeded_current_run_is_reproducible_bit_for_bit(tmp_path):
     def run(seed, cache):
-        cfg = load("cube", plant={"current": {"velocity": [0.1, 0.0, 0.0],
+        cfg = configured("cube", plant={"current": {"velocity": [0.1, 0.0, 0.0],
                                               "gauss_markov": {"sigma": [0.05, 0.05, 0.01], "seed": seed}},
                                   "thrusters": {}},
                    simulation={"duration": 5.0})
@@ -570,7 +560,7 @@ def test_seeded_current_run_is_reproducible_bit_for_bit(tmp_path):
 
 
 def test_depth_dependent_current_in_the_closed_loop():
-    system = rt.build(load("cube", plant={"current": {"velocity": [0.2, 0, 0], "depth_factor": "exp(-z/10)"}}))
+    system = rt.build(configured("cube", plant={"current": {"velocity": [0.2, 0, 0], "depth_factor": "exp(-z/10)"}}))
     t, x = cube_states(system, 1, seed=14)[0]
     current = np.array(system.plant_outputs(t, x)[3]).ravel()
     assert np.allclose(current, [0.2 * np.exp(-x[2] / 10), 0, 0], rtol=1e-14)
@@ -582,22 +572,22 @@ def test_depth_dependent_current_in_the_closed_loop():
 
 # ----------------------------------------------------------------------------- config
 def test_plant_config_problems_are_reported():
-    bad = load("cube", plant={"added_mass": [65.46] * 5, "current": {"velocity": [0, 1]},
+    bad = configured("cube", plant={"added_mass": [65.46] * 5, "current": {"velocity": [0, 1]},
                               "thrusters": {"positions": [[0, 0, 0]]}})
     with pytest.raises(rt.ConfigError) as info:
         rt.load_config(bad)
     paths = {p for p, _ in info.value.problems}
     assert {"plant.added_mass", "plant.current.velocity", "plant.thrusters.positions"} <= paths
     with pytest.raises(rt.ConfigError, match="multiple of simulation.step"):
-        rt.load_config(load("cube", plant={"current": {"gauss_markov": {"sigma": 0.1, "sample_time": 0.0105}}}))
+        rt.load_config(configured("cube", plant={"current": {"gauss_markov": {"sigma": 0.1, "sample_time": 0.0105}}}))
     with pytest.raises(rt.ConfigError, match="rigid-body"):
-        rt.build(load("cube", plant={"added_mass": [200, 0, 0, 0, 0, 0], "current": {}}))
+        rt.build(configured("cube", plant={"added_mass": [200, 0, 0, 0, 0, 0], "current": {}}))
     with pytest.raises(rt.ConfigError, match="not adapted parameters"):
-        rt.load_config(load("cube", adaptation={"projection": {"bounds": {"nope": [0, 1]}}}))
+        rt.load_config(configured("cube", adaptation={"projection": {"bounds": {"nope": [0, 1]}}}))
 
 
 def test_cvodes_runs_the_extended_plant(tmp_path):
-    cfg = load("cube", plant={"current": {"velocity": [0.1, 0.1, 0.0],
+    cfg = configured("cube", plant={"current": {"velocity": [0.1, 0.1, 0.0],
                                           "gauss_markov": {"sigma": 0.03, "seed": 2}},
                               "thrusters": {"time_constant": 0.1}},
                simulation={"duration": 1.0, "integrator": "cvodes"})
