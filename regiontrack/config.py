@@ -16,7 +16,7 @@ from typing import Annotated, Literal, Union
 import casadi as ca
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from scipy.optimize import brentq, minimize_scalar
 
 from .expressions import ExpressionError, parse_expression
@@ -31,6 +31,21 @@ Coordinate = Literal["x", "y", "z", "phi", "theta", "psi"]
 Expression = Union[float, str]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _entries(n: int, meaning: str):
+    """A validator: the list has exactly ``n`` entries (``meaning`` names them in the message)."""
+
+    def check(value):
+        if value is not None and len(value) != n:
+            raise ValueError(f"needs {n} entries ({meaning}), got {len(value)}")
+        return value
+
+    return AfterValidator(check)
+
+
+#: one positive number per degree of freedom, e.g. a gain
+PositiveSix = Annotated[list[PositiveFloat], _entries(6, "surge, sway, heave, roll, pitch, yaw")]
 
 
 class ConfigError(ValueError):
@@ -285,18 +300,11 @@ class ControllerConfig(_Strict):
     """
 
     type: Literal["region", "point", "pd"] = "region"
-    Kv: list[PositiveFloat]
+    Kv: PositiveSix
     alpha: PositiveFloat = 1.0
-    Kp: list[PositiveFloat] | None = None   # pd only
-    Kd: list[PositiveFloat] | None = None   # pd only (default: Kv)
+    Kp: PositiveSix | None = None   # pd only
+    Kd: PositiveSix | None = None   # pd only (default: Kv)
     point: PointConfig = Field(default_factory=PointConfig)
-
-    @field_validator("Kp", "Kd")
-    @classmethod
-    def _six_pd(cls, value):
-        if value is not None and len(value) != 6:
-            raise ValueError(f"needs 6 entries (x, y, z, phi, theta, psi), got {len(value)}")
-        return value
 
     @model_validator(mode="after")
     def _pd_gains(self):
@@ -305,13 +313,6 @@ class ControllerConfig(_Strict):
         if self.type != "pd" and (self.Kp is not None or self.Kd is not None):
             raise ValueError("Kp: Kp and Kd are used only by controller.type pd")
         return self
-
-    @field_validator("Kv")
-    @classmethod
-    def _six(cls, value):
-        if len(value) != 6:
-            raise ValueError(f"Kv needs 6 entries (surge, sway, heave, roll, pitch, yaw), got {len(value)}")
-        return value
 
 
 class ReferenceConfig(_Strict):
@@ -360,7 +361,7 @@ class InitialStateConfig(_Strict):
     """eta(0) (constant expressions allowed, e.g. ``pi/18``) and v(0)."""
 
     eta: list[Expression]
-    v: list[FiniteFloat] = Field(default_factory=lambda: [0.0] * 6)
+    v: Annotated[list[FiniteFloat], _entries(6, "u, v, w, p, q, r")] = Field(default_factory=lambda: [0.0] * 6)
 
     @field_validator("eta")
     @classmethod
@@ -378,13 +379,6 @@ class InitialStateConfig(_Strict):
                 f"[4] the initial pitch eta[4] = {theta:.6g} rad is at the Euler-angle singularity "
                 "theta = +-pi/2, where J2(eta) is singular; start away from +-90 deg"
             )
-        return value
-
-    @field_validator("v")
-    @classmethod
-    def _v(cls, value):
-        if len(value) != 6:
-            raise ValueError(f"v needs 6 entries, got {len(value)}")
         return value
 
     def eta_values(self) -> np.ndarray:
@@ -517,17 +511,11 @@ class PlantConfig(_Strict):
 
     #: added mass M_A (diagonal; kg, kg m^2), split out of vehicle mass only when a current is
     #: present: sphere 1/2 rho V = 65.46 kg per translational axis, 0 rotational (odin.md 4.1)
-    added_mass: list[Annotated[float, Field(ge=0, allow_inf_nan=False)]] = Field(
+    added_mass: Annotated[list[Annotated[float, Field(ge=0, allow_inf_nan=False)]],
+                          _entries(6, "surge, sway, heave, roll, pitch, yaw")] = Field(
         default_factory=lambda: [65.46, 65.46, 65.46, 0.0, 0.0, 0.0])
     current: CurrentConfig | None = None
     thrusters: ThrusterConfig | None = None
-
-    @field_validator("added_mass")
-    @classmethod
-    def _six(cls, value):
-        if len(value) != 6:
-            raise ValueError(f"needs 6 entries, got {len(value)}")
-        return value
 
 
 class Config(_Strict):
