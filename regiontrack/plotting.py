@@ -150,6 +150,7 @@ def _finish_3d(ax, eta, eta_o):
     ax.set_xlim(mid[0] - span, mid[0] + span)
     ax.set_ylim(mid[1] - span, mid[1] + span)
     ax.set_zlim(mid[2] + span, mid[2] - span)
+    ax.set_box_aspect((1, 1, 1))
 
 
 def plot_pipe(config: Config, results: Results):
@@ -179,6 +180,7 @@ def plot_pipe(config: Config, results: Results):
     ax.set_xlim(mid[0] - span, mid[0] + span)
     ax.set_ylim(mid[1] - span / 2, mid[1] + span / 2)
     ax.set_zlim(mid[2] + span / 2, mid[2] - span / 2)
+    ax.set_box_aspect((2, 1, 1))   # equal scale on all axes: spheres look round
     ax.legend(fontsize=7)
     ax.set_title("pipe, region and vehicle")
     ax2 = fig.add_subplot(1, 2, 2)
