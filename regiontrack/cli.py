@@ -71,8 +71,9 @@ def _summary(metrics: dict) -> str:
         lines.append(f"  {label:24s} inside (tol {tol:g}) from {settle}")
     peak = metrics["peak_abs_tau"]
     lines.append("  peak |tau|: " + ", ".join(f"{k} {v:.3g}" for k, v in peak.items()))
-    lines.append(f"  peak speed {metrics['peak_speed_m_s']:.3g} m/s;  V non-increasing: "
-                 f"{metrics['lyapunov']['non_increasing']}")
+    lyapunov = metrics["lyapunov"]
+    v_check = lyapunov["non_increasing"] if lyapunov.get("applicable", True) else "n/a (eq. 22 does not apply)"
+    lines.append(f"  peak speed {metrics['peak_speed_m_s']:.3g} m/s;  V non-increasing: {v_check}")
     if "pipe_clearance" in metrics:
         c = metrics["pipe_clearance"]
         lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.1f} s")

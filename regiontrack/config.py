@@ -169,7 +169,8 @@ class AdaptationConfig(_Strict):
 
     parameters: list[str] = Field(default_factory=lambda: list(DEFAULT_ADAPTED))
     gain: Union[PositiveFloat, list[PositiveFloat]] = 10.0
-    #: theta_hat(0): a number is a fraction of the true value; a mapping gives values.
+    #: theta_hat(0): a number is a fraction of the true value; a mapping gives values by name
+    #: (adapted parameters it leaves out start at their true value).
     initial_estimate: Union[FiniteFloat, dict[str, FiniteFloat]] = 0.5
     #: optional anti-windup: smooth projection onto a box (see :mod:`regiontrack.adaptation`)
     projection: ProjectionConfig | None = None
