@@ -3,8 +3,9 @@
 Convergence to a region is asymptotic to its boundary, so "inside" is
 measured with a stated tolerance delta (``metrics.entry_tolerance``, in m or
 rad): a sample counts as inside region function i when
-f_i <= delta * |grad f_i|, i.e. when it is within about delta of the
-boundary (for a box coordinate: |d_j| <= b_j + delta).
+f_i <= delta * |df_i/d eta|, i.e. when it is within about delta of the
+boundary (for a box coordinate: |d_j| <= b_j + delta); the gradient is taken in eta,
+so delta is a distance in the vehicle's coordinates even when S(t) scales the region.
 """
 
 from __future__ import annotations
@@ -131,8 +132,7 @@ def energy_metrics(config: Config, results: Results, t_from: float = 0.0, tolera
         metrics["saturated_fraction"] = integral(saturated) / max(metrics["duration_s"], 1e-300)
     else:
         metrics.update(energy_thrust15=float("nan"), peak_thrust=float("nan"), saturated_fraction=float("nan"))
-    f_task = out["task_f"] if "task_f" in out else out["f"]
-    grad = out["task_grad_norm"] if "task_grad_norm" in out else out["grad_norm"]
+    f_task, grad = out["task_f"], out["task_grad_norm"]
     excursion = f_task / np.maximum(grad, 1e-12)
     outside = np.any(f_task > tolerance * grad, axis=1).astype(float)
     metrics["time_outside_s"] = integral(outside)
@@ -153,7 +153,7 @@ def compute_metrics(config: Config, results: Results) -> dict:
             "first_entry_s": first,
             "settle_s": settle,
             "fraction_inside_after_entry": fraction,
-            "final_f": float(out["f"][-1, i]),
+            "final_f": float(out["task_f"][-1, i]),
         }
     all_first, all_settle, all_fraction = entry_times(t, results.inside.all(axis=1))
     tau = out["tau"]
@@ -168,7 +168,7 @@ def compute_metrics(config: Config, results: Results) -> dict:
         "simulated_s": float(t[-1]),
         "samples": int(len(t)),
         "entry_tolerance": results.entry_tolerance,
-        "entry_tolerance_meaning": "inside f_i when f_i <= tol * |grad f_i| (about tol m or rad past the boundary)",
+        "entry_tolerance_meaning": "inside f_i when f_i <= tol * |df_i/d eta| (about tol m or rad past the boundary, in eta)",
         "region_functions": per_function,
         "all_inside": {"first_entry_s": all_first, "settle_s": all_settle,
                        "fraction_inside_after_entry": all_fraction},

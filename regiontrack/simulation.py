@@ -90,14 +90,16 @@ def output_function(system: System) -> ca.Function:
     names = ["tau", "dxi", "f", "grad_norm", "s", "vr", "eta_o", "V", "V_dot_bound", "pitch_margin"]
     values = [c["tau"], c["dxi"], c["f"], grad_norm, c["s"], c["vr"], c["eta_o"], lyap["V"],
               lyap["V_dot_bound"], mon["pitch_margin"]]
+    # the config's own regions (for controller.type point the controller's f is the shrunk region's),
+    # with |df/d eta|, from which "inside" is judged in world units
+    task = system.task_region(t=t, eta=eta)
+    names += ["task_f", "task_grad_norm"]
+    values += [task["f"], task["grad_norm"]]
     if system.plant_outputs is not None:
         plant = system.plant_outputs(t=t, x=x)
-        task = system.task_region(t=t, eta=eta)
         for name in ("tau_applied", "thrust", "thrust_demand", "current"):
             names.append(name)
             values.append(plant[name])
-        names += ["task_f", "task_grad_norm"]
-        values += [task["f"], task["grad_norm"]]
     return ca.Function("outputs", [t, x], values, ["t", "x"], names)
 
 
@@ -277,7 +279,7 @@ class Simulator:
         outputs = self._outputs(library, t, x)
         timings["outputs"] = time.perf_counter() - post
         tol = system.config.metrics.entry_tolerance
-        inside = outputs["f"] <= tol * outputs["grad_norm"]
+        inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]
         results = Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
                           status=status, message=message, timings=timings, inside=inside,
                           entry_tolerance=tol)

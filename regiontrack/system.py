@@ -92,7 +92,7 @@ class System:
     - ``closed_loop``: t, x -> x_dot with x = [eta; v; theta_hat] and the true plant
     - ``lyapunov``: t, x -> V, V_dot_bound (eqs. 20, 22)
     - ``monitor``: t, x -> pitch_margin, grad_f (diagnostics of the Euler form and regions)
-    - ``task_region``: t, eta -> f, grad_norm: the config's own regions (for ``controller.type:
+    - ``task_region``: t, eta -> f, grad_norm = |df/d eta|: the config's own regions (for ``controller.type:
       point`` the controller's ``f`` is the shrunk region's; this one measures the task)
     - ``plant_outputs`` (only with ``plant.current`` or ``plant.thrusters``): t, x -> tau_applied,
       thrust, thrust_demand, current (the force the plant receives, the thrusts, the unsaturated
@@ -263,7 +263,8 @@ def build(cfg) -> System:
         f_task, grad_task = _region_functions(task_regions, S @ law.d_eta)
     else:
         f_task, grad_task = law.f, law.grad_f
-    task_region = ca.Function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2(grad_task**2))],
+    # |df_i/d eta| = |(df_i/d dEtaS) S|: "within tol of the boundary" in world units (m, rad)
+    task_region = ca.Function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2((grad_task @ S)**2))],
                               ["t", "eta"], ["f", "grad_norm"])
 
     return System(

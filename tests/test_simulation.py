@@ -220,3 +220,27 @@ def test_recorded_outputs_are_the_controller_at_the_recorded_states(cube):
         V, Vb = system.lyapunov(t, x)
         assert results.outputs["V"][k, 0] == pytest.approx(float(V), rel=1e-12)
         assert results.outputs["V_dot_bound"][k, 0] == pytest.approx(float(Vb), rel=1e-12)
+
+
+@pytest.mark.parametrize("t", [0.0, 30.0, 65.0])
+def test_inside_tolerance_is_a_world_distance_even_when_s_scales_the_region(t):
+    """f / |df/d eta| is the distance past the boundary in eta (m), whatever S(t) (pipe: 1 + 0.1 t)."""
+    system = rt.build(config_dict("pipe"))
+    eta_o = np.array(system.controller(t=t, eta=np.zeros(6), v=np.zeros(6),
+                                       theta_hat=system.theta_true)["eta_o"]).ravel()
+    radius = 1.2 / (1 + 0.1 * t)                      # the sphere's radius in eta
+    for delta in (1e-4, 1e-3):
+        eta = eta_o.copy()
+        eta[0] += radius + delta
+        out = system.task_region(t=t, eta=eta)
+        distance = float(out["f"][0]) / float(out["grad_norm"][0])
+        assert distance == pytest.approx(delta, rel=2 * delta / radius + 1e-9)
+
+
+def test_point_tracking_entry_times_refer_to_the_task_region(cache_dir):
+    cfg = rt.load_config(config_dict("cube", duration=20.0) | {"controller": {"type": "point", "Kv": [500, 500, 500, 20, 20, 20]}})
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    m = compute_metrics(cfg, results)
+    err = np.abs(results.eta[-1] - results.outputs["eta_o"][-1])
+    assert np.all(err < np.array([0.3, 0.3, 0.3, 0.05, 0.05, 0.05]))      # inside the task box ...
+    assert all(v["settle_s"] is not None for v in m["region_functions"].values())   # ... and reported so
