@@ -13,7 +13,9 @@ computed.
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -243,11 +245,20 @@ class Simulator:
         start = time.perf_counter()
         done = 0
         xt = np.r_[system.x0, 0.0]
+        bad_start, reason = self._first_divergent(xt[None, :])
+        if bad_start is not None:
+            n_samples_total = 0
+            status, message = "diverged", f"the initial state is unusable: {reason}"
+        interrupt = _InterruptAtChunkEnd()
         try:
             while done < n_samples_total:
+                if interrupt.requested:
+                    raise KeyboardInterrupt
                 try:
                     chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
                 except RuntimeError as exc:
+                    if interrupt.requested:                     # Ctrl-C seen inside CasADi's integrator
+                        raise KeyboardInterrupt from None
                     status = "failed"
                     message = (f"the {self.sim.integrator} integrator failed between t = {xt[-1]:.6g} s and "
                                f"t = {xt[-1] + self.sim.chunk:.6g} s: {str(exc).splitlines()[0][:300]}. "
@@ -271,6 +282,7 @@ class Simulator:
             status = "interrupted"
             message = f"interrupted by the user at t = {xt[-1]:.6g} s; the samples up to there are kept"
         finally:
+            interrupt.restore()
             bar.close()
         timings["simulate"] = time.perf_counter() - start
         t = np.concatenate(times)
@@ -398,6 +410,31 @@ class ZeroCopyCall:
             np.copyto(target, np.reshape(value, target.shape))
         self.evaluate()
         return self.outputs
+
+
+class _InterruptAtChunkEnd:
+    """Turn Ctrl-C into a request honoured between chunks (main thread only).
+
+    CasADi polls Python's signal handlers inside its integrators and aborts the
+    call when a handler raises, losing the chunk in flight; this handler only
+    records the request, so the chunk finishes and its samples are kept.
+    """
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum, frame):
+        if self.requested:          # a second Ctrl-C: stop at once
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
 
 
 class _fpe_quiet:

@@ -135,3 +135,22 @@ def test_help_is_there_for_a_newcomer():
     assert proc.returncode == 0
     for word in ("run", "validate", "codegen", "examples"):
         assert word in proc.stdout
+
+
+def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir):
+    """A real SIGINT while CVODES integrates: exit 130, status interrupted, samples kept."""
+    import signal
+    import time
+
+    cfg = config_dict("paper_pipe", chunk=1.0)
+    path, out = _write(tmp_path, cfg), tmp_path / "intr"
+    proc = subprocess.Popen([sys.executable, "-m", "regiontrack", "run", str(path), "--out", str(out),
+                             "--no-plots", "--quiet"], stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)   # imports + build + compile take ~2 s; the 65 s of stiff integration ~8 s more
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    data = np.load(out / "results.npz")
+    assert str(data["status"]) == "interrupted"
+    assert 0 < data["t"][-1] < 65 and np.all(np.isfinite(data["eta"]))
