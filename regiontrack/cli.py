@@ -58,7 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _report_config_error(exc: ConfigError) -> int:
+def _report_config_error(exc: ConfigError, path: str | None) -> int:
+    if exc.source is None and path:   # found while building: name the file too
+        exc = ConfigError(exc.problems, path)
     print(f"error: {exc}", file=sys.stderr)
     return 2
 
@@ -119,7 +121,11 @@ def main(argv: list[str] | None = None) -> int:
 
             return run_args(args)
     except ConfigError as exc:
-        return _report_config_error(exc)
+        return _report_config_error(exc, getattr(args, "config", None))
+    except OSError as exc:   # e.g. --out names a file, an unwritable --cache-dir
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

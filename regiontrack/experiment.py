@@ -39,27 +39,45 @@ class ExperimentOutput:
     figures: list[Path]
 
 
+#: files a run owns in its output folder (figures: see plotting.FIGURE_NAMES)
+RUN_FILES = ("results.npz", "metrics.json", "config.resolved.yaml")
+
+
+def _clear_previous_run(out_dir: Path) -> None:
+    """Remove what an earlier run left in ``out_dir`` so the folder never mixes two runs."""
+    from .plotting import FIGURE_NAMES
+
+    owned = list(RUN_FILES) + [f"{name}.{ext}" for name in FIGURE_NAMES for ext in ("png", "pdf")]
+    for name in owned:
+        (out_dir / name).unlink(missing_ok=True)
+
+
 def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
                    cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
-    """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures."""
+    """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
+
+    The config is validated and built before the folder is touched; then the
+    files of an earlier run there are removed, and each file is written to a
+    temporary name and renamed.  Results and metrics are written before the
+    figures, so an interrupted or failed plot loses nothing.
+    """
     config = load_config(config)
+    system = build(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    _clear_previous_run(out_dir)
     resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
     write_text_atomically(out_dir / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    system = build(config)
     simulator = Simulator(system, cache_dir=cache_dir, progress=progress)
     results = simulator.run()
     results.save(out_dir / "results.npz")
-    figures = []
-    if plots:
-        from .plotting import save_figures
-
-        start = time.perf_counter()
-        figures = save_figures(config, results, system.theta_true, out_dir, pdf=pdf or config.plots.pdf)
-        results.timings["plots"] = time.perf_counter() - start
     metrics = compute_metrics(config, results)
     metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
     metrics["regiontrack_version"] = __version__
     write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2))
+    figures = []
+    if plots:
+        from .plotting import save_figures
+
+        figures = save_figures(config, results, system.theta_true, out_dir, pdf=pdf or config.plots.pdf)
     return ExperimentOutput(config, results, metrics, out_dir, figures)

@@ -6,6 +6,7 @@ Figure; :func:`save_figures` writes them all (PNG, and PDF on request).
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib
@@ -21,7 +22,10 @@ from .metrics import pipe_clearance  # noqa: E402
 from .regions import COORDINATES  # noqa: E402
 from .simulation import Results  # noqa: E402
 
-__all__ = ["save_figures", "plot_errors", "plot_paths", "plot_pipe", "plot_lyapunov", "plot_parameters"]
+#: the figures a run writes (without extension)
+FIGURE_NAMES = ("errors", "errors_full", "path3d", "lyapunov", "parameters", "pipe")
+
+__all__ = ["FIGURE_NAMES", "save_figures", "plot_errors", "plot_paths", "plot_pipe", "plot_lyapunov", "plot_parameters"]
 
 UNITS = ["m", "m", "m", "rad", "rad", "rad"]
 
@@ -251,7 +255,9 @@ def save_figures(config: Config, results: Results, theta_true: np.ndarray, out_d
     for name, fig in figures.items():
         for ext in ("png", "pdf") if pdf else ("png",):
             path = out_dir / f"{name}.{ext}"
-            fig.savefig(path, dpi=110)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            fig.savefig(tmp, dpi=110, format=ext)
+            os.replace(tmp, path)
             written.append(path)
         plt.close(fig)
     return written

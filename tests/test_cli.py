@@ -154,3 +154,32 @@ def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir
     data = np.load(out / "results.npz")
     assert str(data["status"]) == "interrupted"
     assert 0 < data["t"][-1] < 65 and np.all(np.isfinite(data["eta"]))
+
+
+def test_a_failed_rerun_never_mixes_two_runs_in_one_folder(tmp_path, cache_dir):
+    out = tmp_path / "out"
+    good = _write(tmp_path, config_dict("cube", duration=1.0), "good.yaml")
+    assert main(["run", str(good), "--out", str(out), "--quiet"]) == 0
+    assert (out / "results.npz").exists() and (out / "errors.png").exists()
+    # a config that only fails when built (no common interior): the old run stays untouched
+    bad_cfg = config_dict("cube", duration=1.0)
+    bad_cfg["regions"] += [{"type": "half_space", "normal": {"x": 1}, "offset": -1, "kp": 1},
+                           {"type": "half_space", "normal": {"x": -1}, "offset": -1, "kp": 1}]
+    before = (out / "config.resolved.yaml").read_text()
+    assert main(["run", str(_write(tmp_path, bad_cfg, "bad.yaml")), "--out", str(out), "--quiet"]) == 2
+    assert (out / "config.resolved.yaml").read_text() == before
+    # a run that diverges at once replaces every file of the old run (no stale figures left)
+    div = config_dict("paper_cube", integrator="rk4", step=1e-3, output_step=1e-3, duration=0.5)
+    assert main(["run", str(_write(tmp_path, div, "div.yaml")), "--out", str(out), "--quiet"]) == 1
+    assert str(np.load(out / "results.npz")["status"]) == "diverged"
+    assert not (out / "errors.png").exists()
+    assert json.loads((out / "metrics.json").read_text())["status"] == "diverged"
+
+
+def test_unusable_output_paths_give_exit_2_without_traceback(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cfg = _write(tmp_path, config_dict("cube", duration=1.0))
+    assert main(["run", str(cfg), "--out", str(blocker), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "error:" in err and "Traceback" not in err
