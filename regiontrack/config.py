@@ -374,6 +374,8 @@ class InitialStateConfig(_Strict):
                 _check_expression(entry, ())
             except ValueError as exc:
                 raise ValueError(f"[{i}] {exc}") from None
+            if not math.isfinite(_evaluate_constant(entry)):
+                raise ValueError(f"[{i}] {entry!r} is not a finite number")
         theta = _evaluate_constant(value[4])
         if abs(math.cos(theta)) < math.cos(PITCH_LIMIT):
             raise ValueError(
@@ -554,6 +556,10 @@ class Config(_Strict):
             extra = [n for n in est if n not in self.adaptation.parameters]
             if extra:
                 problems.append(f"adaptation.initial_estimate: {extra} are not adapted parameters")
+        problems += _check_smooth(self.reference.eta_o, self.simulation.duration, "reference.eta_o")
+        scaling = self.reference.scaling
+        entries = [e for row in scaling for e in row] if isinstance(scaling[0], list) else scaling
+        problems += _check_smooth(entries, self.simulation.duration, "reference.scaling")
         problems += _check_scaling(self.reference.scaling, self.simulation.duration)
         problems += self._check_plant_and_adaptation()
         if problems:
@@ -576,6 +582,26 @@ class Config(_Strict):
                                 f"be a multiple of simulation.step ({self.simulation.step}) so that the kinks of "
                                 "the piecewise-linear current fall on RK4 step boundaries")
         return problems
+
+
+def _check_smooth(entries, duration: float, key: str) -> list[str]:
+    """Expressions of t with finite values and first two derivatives over the run (sampled finely)."""
+    t = ca.SX.sym("t")
+    problems = []
+    times = np.linspace(0.0, duration, 2001)
+    for i, entry in enumerate(entries):
+        expr = parse_expression(entry, {"t": t})
+        d1 = ca.jacobian(expr, t)
+        fn = ca.Function("eta_o", [t], [expr, d1, ca.jacobian(d1, t)])
+        with np.errstate(all="ignore"):
+            values = np.vstack([np.array(v).ravel() for v in fn.map(times.size)(times)])
+        bad = ~np.all(np.isfinite(values), axis=0)
+        if bad.any():
+            k = int(np.argmax(bad))
+            what = ("the value", "its derivative", "its second derivative")[int(np.argmax(~np.isfinite(values[:, k])))]
+            problems.append(f"{key}[{i}]: {what} is not finite at t = {times[k]:.4g} s ({entry!r}); "
+                            f"it must be smooth over the whole run 0..{duration} s")
+    return problems
 
 
 def _check_scaling(scaling, duration: float) -> list[str]:
@@ -694,7 +720,7 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
             message = f"region needs a 'type' ({', '.join(REGION_TYPES)})"
         # model-level cross checks come joined with ' | ' and carry their own paths
         for part in message.split(" | "):
-            if path == "" and ": " in part and part.split(": ", 1)[0].replace(".", "").replace("_", "").isalnum():
+            if path == "" and ": " in part and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", part.split(": ", 1)[0]):
                 sub, reason = part.split(": ", 1)
                 problems.append((sub, reason))
             elif (m := _SUBPATH.match(part)) and path:

@@ -270,3 +270,26 @@ def test_cross_checks_report_several_problems():
 
 def test_not_a_mapping():
     assert_problem(problems_of([1, 2, 3]), "", "mapping")
+
+
+@pytest.mark.parametrize("key, index, text", [
+    ("eta_o", 0, "5 + 1/0"), ("eta_o", 1, "5 + log(t)"), ("eta_o", 2, "sqrt(t)"), ("scaling", 0, "1 + sqrt(t)")])
+def test_reference_and_scaling_must_be_smooth_over_the_run(key, index, text):
+    from conftest import minimal_config
+
+    cfg = minimal_config()
+    cfg["reference"].setdefault("scaling", [1, 1, 1, 1, 1, 1])
+    cfg["reference"][key][index] = text
+    with pytest.raises(ConfigError) as info:
+        rt.load_config(cfg)
+    assert any(path == f"reference.{key}[{index}]" for path, _ in info.value.problems), info.value.problems
+
+
+def test_initial_pose_must_be_finite():
+    from conftest import minimal_config
+
+    cfg = minimal_config()
+    cfg["initial_state"]["eta"][0] = "pi/0"
+    with pytest.raises(ConfigError) as info:
+        rt.load_config(cfg)
+    assert info.value.problems[0][0] == "initial_state.eta[0]"
