@@ -39,8 +39,10 @@ initial_state:
 simulation:
   duration: 65
   integrator: cvodes
-  rtol: 1.0e-8
-  atol: 1.0e-8
+  rtol: 1.0e-10            # 1e-8 is not converged during the violent start (settle times moved by
+  atol: 1.0e-10            # seconds); paper_cube agrees with 1e-12 at 1e-10
+  sanity:                  # the paper's gains drive ODIN to 2e4-5e4 m/s within the first 50 us
+    max_speed: 1.0e5       # m/s: above that, call it divergence
   output_step: 0.01
 
 pipe:                       # [paper] diameters; [assumed] where the joint is

@@ -69,8 +69,10 @@ def _summary(metrics: dict) -> str:
     lines = [f"status: {metrics['status']}  simulated {metrics['simulated_s']:.3g} s"]
     tol = metrics["entry_tolerance"]
     for label, m in metrics["region_functions"].items():
-        settle = "never" if m["settle_s"] is None else f"{m['settle_s']:.2f} s"
-        lines.append(f"  {label:24s} inside (tol {tol:g}) from {settle}")
+        if m["settle_s"] is None:
+            lines.append(f"  {label:24s} not inside (tol {tol:g}) at the end of the run")
+        else:
+            lines.append(f"  {label:24s} inside (tol {tol:g}) from {m['settle_s']:.2f} s to the end")
     peak = metrics["peak_abs_tau"]
     lines.append("  peak |tau|: " + ", ".join(f"{k} {v:.3g}" for k, v in peak.items()))
     lyapunov = metrics["lyapunov"]
@@ -78,7 +80,7 @@ def _summary(metrics: dict) -> str:
     lines.append(f"  peak speed {metrics['peak_speed_m_s']:.3g} m/s;  V non-increasing: {v_check}")
     if "pipe_clearance" in metrics:
         c = metrics["pipe_clearance"]
-        lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.1f} s")
+        lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.2f} s")
     w = metrics["wall_time_s"]
     lines.append(f"  wall time: build {w.get('build', 0):.2f} s, compile {w.get('compile', 0):.2f} s "
                  f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")

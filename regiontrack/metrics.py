@@ -172,6 +172,8 @@ def compute_metrics(config: Config, results: Results) -> dict:
         "region_functions": per_function,
         "all_inside": {"first_entry_s": all_first, "settle_s": all_settle,
                        "fraction_inside_after_entry": all_fraction},
+        "peaks_note": "peaks are taken over the saved samples (simulation.output_step); "
+                      "faster transients between samples are not seen",
         "peak_abs_tau": dict(zip(["X", "Y", "Z", "K", "M", "N"], map(float, np.abs(tau).max(axis=0)))),
         "effort_integral_tau_squared": _integral(t, np.sum(tau**2, axis=1)),
         "effort_integral_abs_tau": _integral(t, np.sum(np.abs(tau), axis=1)),

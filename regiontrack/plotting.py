@@ -195,7 +195,7 @@ def plot_pipe(config: Config, results: Results):
     ax2.set_ylabel("clearance [m]")
     ax2.grid(alpha=0.3)
     ax2.legend()
-    ax2.set_title(f"minimum clearance {clearance.min():.3f} m at t = {t[np.argmin(clearance)]:.1f} s")
+    ax2.set_title(f"minimum clearance {clearance.min():.3f} m at t = {t[np.argmin(clearance)]:.2f} s")
     fig.tight_layout()
     return fig
 
