@@ -715,7 +715,8 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
         elif item["type"] == "missing":
             message = "required value is missing"
         elif item["type"] == "union_tag_invalid":
-            message = f"unknown region type; use one of {', '.join(REGION_TYPES)}"
+            given = (item.get("ctx") or {}).get("tag", "?")
+            message = f"unknown region type {given!r}; use one of {', '.join(REGION_TYPES)}"
         elif item["type"] == "union_tag_not_found":
             message = f"region needs a 'type' ({', '.join(REGION_TYPES)})"
         # model-level cross checks come joined with ' | ' and carry their own paths
@@ -730,6 +731,21 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
             else:
                 problems.append((path, part))
     return problems
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that rejects a key given twice in one mapping (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {key!r} is given twice (line {key_node.start_mark.line + 1})",
+                    key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def load_config(source: str | Path | dict | Config) -> Config:
@@ -749,13 +765,16 @@ def load_config(source: str | Path | dict | Config) -> Config:
         if not path.is_file():
             raise ConfigError([("", f"no such config file: {path}")], name)
         try:
-            data = yaml.safe_load(path.read_text())
+            data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
         except yaml.YAMLError as exc:
             raise ConfigError([("", f"not valid YAML: {exc}")], name) from None
     else:
         data = source
+    if data is None:
+        raise ConfigError([("", "the config is empty")], name)
     if not isinstance(data, dict):
-        raise ConfigError([("", "the config must be a mapping of keys to values")], name)
+        raise ConfigError([("", f"the config must be a mapping of keys to values, not a {type(data).__name__}")],
+                          name)
     try:
         return Config.model_validate(data)
     except ValidationError as exc:

@@ -159,8 +159,13 @@ def compute_metrics(config: Config, results: Results) -> dict:
     tau = out["tau"]
     V = out["V"].ravel()
     increases = np.diff(V)
+    # each step may rise by integration error only: 1e-6 of the current value (not of V(0), which
+    # can be orders of magnitude larger and would hide a late increase)
+    allowed = 1e-6 * np.abs(V[:-1]) + 1e-9
+    worst = int(np.argmax(increases - allowed)) if increases.size else 0
     max_increase = float(increases.max()) if increases.size else 0.0
-    v_tolerance = 1e-6 * float(V[0]) + 1e-9
+    v_tolerance = float(allowed[worst]) if increases.size else 1e-9
+    v_ok = bool(np.all(increases <= allowed))
     err = results.eta - out["eta_o"]
     metrics = {
         "status": results.status,
@@ -187,7 +192,8 @@ def compute_metrics(config: Config, results: Results) -> dict:
             "V_final": float(V[-1]),
             "max_increase": max_increase,
             "tolerance": v_tolerance,
-            "non_increasing": bool(max_increase <= v_tolerance),
+            "tolerance_rule": "V[k+1] - V[k] <= 1e-6 |V[k]| + 1e-9 at every sample",
+            "non_increasing": v_ok,
             "note": "the plant has no disturbance and the true parameters, so V must not increase "
                     "(eq. 22) up to integration error",
         },

@@ -183,3 +183,18 @@ def test_unusable_output_paths_give_exit_2_without_traceback(tmp_path, capsys):
     assert main(["run", str(cfg), "--out", str(blocker), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "error:" in err and "Traceback" not in err
+
+
+def test_yaml_with_a_key_given_twice_or_empty_is_rejected(tmp_path, capsys):
+    text = (CONFIGS / "cube.yaml").read_text() + "\nsimulation:\n  duration: 1\n"
+    path = tmp_path / "twice.yaml"
+    path.write_text(text)
+    assert main(["validate", str(path)]) == 2
+    assert "given twice" in capsys.readouterr().err
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert main(["validate", str(empty)]) == 2
+    assert "empty" in capsys.readouterr().err
+    typo = _write(tmp_path, _bad(lambda c: c["regions"][0].update(type="boxx")))
+    assert main(["validate", str(typo)]) == 2
+    assert "'boxx'" in capsys.readouterr().err

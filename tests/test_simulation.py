@@ -244,3 +244,15 @@ def test_point_tracking_entry_times_refer_to_the_task_region(cache_dir):
     err = np.abs(results.eta[-1] - results.outputs["eta_o"][-1])
     assert np.all(err < np.array([0.3, 0.3, 0.3, 0.05, 0.05, 0.05]))      # inside the task box ...
     assert all(v["settle_s"] is not None for v in m["region_functions"].values())   # ... and reported so
+
+
+def test_a_late_rise_of_v_is_flagged_even_when_v0_is_huge(cube):
+    """The V check is relative to the current value, not to V(0)."""
+    system, simulator = cube
+    results = Simulator(rt.build(config_dict("cube", duration=1.0)), cache_dir=simulator.cache_dir,
+                        progress=False).run()
+    assert compute_metrics(system.config, results)["lyapunov"]["non_increasing"]
+    V = np.geomspace(1e6, 1.0, len(results.t))
+    V[-1] = V[-2] + 0.01           # 1e-8 of V(0), but 1 % of the value it rises from
+    results.outputs["V"] = V[:, None]
+    assert not compute_metrics(system.config, results)["lyapunov"]["non_increasing"]
