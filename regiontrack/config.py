@@ -389,7 +389,12 @@ class InitialStateConfig(_Strict):
 
 
 class SanityConfig(_Strict):
-    """Bounds past which a run is declared divergent (and stopped)."""
+    """Bounds past which a run is declared divergent (and stopped).
+
+    They are checked at every saved sample (``simulation.output_step``), not at
+    every integrator step: a transient that rises and falls between two samples
+    is not seen (sample finer to catch it).
+    """
 
     max_position_error: PositiveFloat = 1e3   # m, |eta_1..3 - eta_o|
     max_speed: PositiveFloat = 1e3            # m/s or rad/s, |v_i|
@@ -416,9 +421,13 @@ class SimulationConfig(_Strict):
         if self.integrator == "rk4":
             ratio = self.output_step / self.step
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
-                raise ValueError(f"output_step ({self.output_step}) must be a multiple of step ({self.step})")
+                raise ValueError(f"output_step: {self.output_step} must be a multiple of step ({self.step})")
         if self.output_step > self.duration:
-            raise ValueError(f"output_step ({self.output_step}) exceeds duration ({self.duration})")
+            raise ValueError(f"output_step: {self.output_step} exceeds duration ({self.duration})")
+        samples = self.duration / self.output_step
+        if abs(samples - round(samples)) > 1e-9 * samples:
+            raise ValueError(f"duration: {self.duration} s is not a whole number of output steps "
+                             f"({self.output_step} s)")
         return self
 
 
