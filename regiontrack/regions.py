@@ -48,6 +48,11 @@ def _as_list(value, n, what):
     return [float(v) for v in values]
 
 
+def _squared_distance(d, index, center):
+    """sum_j (d_j - c_j)^2 over the coordinates ``index``."""
+    return ca.sum1(ca.vertcat(*[(d[j] - c) ** 2 for j, c in zip(index, center)]))
+
+
 class Region:
     """Base class: a region is a list of scalar functions of dEtaS with gains.
 
@@ -137,8 +142,7 @@ class Sphere(Region):
         self.kp = [float(self.kp)]
 
     def functions(self, d):
-        terms = [(d[j] - c) ** 2 for j, c in zip(self.index, self.center)]
-        return [ca.sum1(ca.vertcat(*terms)) - float(self.radius) ** 2]
+        return [_squared_distance(d, self.index, self.center) - float(self.radius) ** 2]
 
 
 @dataclass
@@ -161,8 +165,7 @@ class Cylinder(Region):
         self.kp = [float(self.kp)]
 
     def functions(self, d):
-        terms = [(d[j] - c) ** 2 for j, c in zip(self.index, self.center)]
-        return [ca.sum1(ca.vertcat(*terms)) - float(self.radius) ** 2]
+        return [_squared_distance(d, self.index, self.center) - float(self.radius) ** 2]
 
 
 @dataclass

@@ -54,3 +54,14 @@ def minimal_config(**overrides) -> dict:
     }
     cfg.update(copy.deepcopy(overrides))
     return cfg
+
+
+def lyapunov_derivative(system):
+    """(t, x) -> (dV/dt along closed_loop by AD, V_dot_bound, V): the theorem as an identity."""
+    import casadi as ca
+
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", system.nx)
+    V, V_bound = system.lyapunov(t, x)
+    V_dot = ca.jacobian(V, x) @ system.closed_loop(t, x) + ca.jacobian(V, t)
+    return ca.Function("V_dot", [t, x], [V_dot, V_bound, V])

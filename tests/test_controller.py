@@ -10,14 +10,13 @@
 from functools import lru_cache
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
 import regiontrack as rt
 
 from test_model import np_regressor9  # the odin.md 4.2 columns, written out once
-from conftest import minimal_config
+from conftest import lyapunov_derivative, minimal_config
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 N_STATES = 200
@@ -113,13 +112,7 @@ def get_system(name):
 @lru_cache(maxsize=None)
 def vdot_function(name):
     """(t, x) -> (dV/dt along closed_loop by AD, V_dot_bound, V)."""
-    system = get_system(name)
-    t = ca.SX.sym("t")
-    x = ca.SX.sym("x", system.nx)
-    V, V_bound = system.lyapunov(t, x)
-    x_dot = system.closed_loop(t, x)
-    V_dot = ca.jacobian(V, x) @ x_dot + ca.jacobian(V, t)
-    return ca.Function("V_dot", [t, x], [V_dot, V_bound, V])
+    return lyapunov_derivative(get_system(name))
 
 
 # ----------------------------------------------------------------------------- NumPy helpers

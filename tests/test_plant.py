@@ -24,7 +24,7 @@ from regiontrack.environment import CurrentModel, GaussMarkov, gauss_markov_samp
 from regiontrack.model import ODIN_PARAMETERS, VehicleModel
 from regiontrack.simulation import Simulator, state_names
 from regiontrack.thrusters import ThrusterModel, allocation_matrix, odin_layout
-from conftest import configured
+from conftest import configured, lyapunov_derivative
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 M_T, I_T = 190.46, 6.20
@@ -418,13 +418,7 @@ def _bounds(system, spec):
     return resolve_bounds(spec, system.parameter_names, system.theta_true)
 
 
-def vdot_function(system):
-    t = ca.SX.sym("t")
-    x = ca.SX.sym("x", system.nx)
-    V, V_bound = system.lyapunov(t, x)
-    x_dot = system.closed_loop(t, x)
-    V_dot = ca.jacobian(V, x) @ x_dot + ca.jacobian(V, t)
-    return ca.Function("V_dot", [t, x], [V_dot, V_bound, V])
+vdot_function = lyapunov_derivative
 
 
 @pytest.mark.parametrize("kind", ["sigma", "e"])
