@@ -44,6 +44,7 @@ def entry_times(t: np.ndarray, inside: np.ndarray) -> tuple[float | None, float 
     The settle time is the start of the final stretch inside that lasts to the
     end of the run (None if the run ends outside).
     """
+    t = np.round(t, 9)   # RK4 carries t as repeated t + h: 3.9299999999996 s reads as 3.93 s
     if not inside.any():
         return None, None, None
     first = int(np.argmax(inside))

@@ -287,8 +287,6 @@ class Simulator:
         timings["simulate"] = time.perf_counter() - start
         t = np.concatenate(times)
         x = np.concatenate(states)
-        if self.sim.integrator == "rk4":   # t was carried as repeated t + h: report the exact grid
-            t = np.arange(len(t)) * self.sim.output_step
         post = time.perf_counter()
         outputs = self._outputs(library, t, x)
         timings["outputs"] = time.perf_counter() - post
