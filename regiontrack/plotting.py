@@ -204,7 +204,13 @@ def plot_lyapunov(config: Config, results: Results):
     """V(t) of eq. (20) on a log scale, with the right side of eq. (22)."""
     t, V, Vb = results.t, results.outputs["V"].ravel(), results.outputs["V_dot_bound"].ravel()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    ax1.semilogy(t, np.maximum(V, 1e-300))
+    ax1.semilogy(t, np.maximum(V, 1e-300), "k", lw=1.5, label="V")
+    for name, label in (("V_kinetic", "s'Ms/2"), ("V_potential", "P (region)"),
+                        ("V_parameter", "dTheta' Ld^-1 dTheta/2")):
+        if name in results.outputs:
+            values = results.outputs[name].ravel()
+            ax1.semilogy(t, np.where(values > 0, values, np.nan), lw=1, label=label)
+    ax1.legend(fontsize=8)
     ax1.set_ylabel("V (eq. 20)")
     ax1.grid(alpha=0.3, which="both")
     ax2.semilogy(t, np.maximum(-Vb, 1e-300), color="C1")

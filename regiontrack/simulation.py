@@ -97,6 +97,9 @@ def output_function(system: System) -> ca.Function:
     task = system.task_region(t=t, eta=eta)
     names += ["task_f", "task_grad_norm"]
     values += [task["f"], task["grad_norm"]]
+    terms = system.lyapunov_terms(t=t, x=x)
+    names += list(terms)
+    values += list(terms.values())
     if system.plant_outputs is not None:
         plant = system.plant_outputs(t=t, x=x)
         for name in ("tau_applied", "thrust", "thrust_demand", "current"):

@@ -91,6 +91,7 @@ class System:
     - ``controller``: t, eta, v, theta_hat -> tau, theta_hat_dot, s, vr, vr_dot, dxi, f, eta_o, P
     - ``closed_loop``: t, x -> x_dot with x = [eta; v; theta_hat] and the true plant
     - ``lyapunov``: t, x -> V, V_dot_bound (eqs. 20, 22)
+    - ``lyapunov_terms``: t, x -> V_kinetic = s'Ms/2, V_potential = P, V_parameter = dTheta'Ld^-1 dTheta/2
     - ``monitor``: t, x -> pitch_margin, grad_f (diagnostics of the Euler form and regions)
     - ``task_region``: t, eta -> f, grad_norm = |df/d eta|: the config's own regions (for ``controller.type:
       point`` the controller's ``f`` is the shrunk region's; this one measures the task)
@@ -118,6 +119,7 @@ class System:
     build_seconds: float = 0.0
     region_gains: np.ndarray = field(default_factory=lambda: np.zeros(0))
     task_region: ca.Function | None = None
+    lyapunov_terms: ca.Function | None = None
     plant_outputs: ca.Function | None = None
     thrusters: ThrusterModel | None = None
     current: CurrentModel | None = None
@@ -248,10 +250,14 @@ def build(cfg) -> System:
     s = law.sliding
     d_theta = theta_hat - ca.DM(split.true_values)
     Ld_inv = ca.DM(np.linalg.inv(gains.Ld)) if n_theta else ca.DM(0, 0)
-    V = 0.5 * s.T @ M_true @ s + law.potential + 0.5 * d_theta.T @ Ld_inv @ d_theta
+    V_kinetic = 0.5 * s.T @ M_true @ s
+    V_parameter = 0.5 * d_theta.T @ Ld_inv @ d_theta
+    V = V_kinetic + law.potential + V_parameter
     V_dot_bound = (-s.T @ ca.DM(gains.Kv) @ s - s.T @ D_true @ s
                    - gains.alpha * law.region_error.T @ law.region_error)
     lyapunov = ca.Function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
+    lyapunov_terms = ca.Function("lyapunov_terms", [t, x], [V_kinetic, law.potential, V_parameter],
+                                 ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
     monitor = ca.Function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
                           ["t", "x"], ["pitch_margin", "grad_f"])
 
@@ -273,7 +279,7 @@ def build(cfg) -> System:
         lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
         build_seconds=time.perf_counter() - start,
         region_gains=np.array([k for r in regions for k in r.gains()]),
-        task_region=task_region, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
+        task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
         current=plant["current_model"], n_extra=int(plant["extra"].numel()),
         extra_state_names=plant["extra_names"],
     )

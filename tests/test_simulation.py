@@ -256,3 +256,20 @@ def test_a_late_rise_of_v_is_flagged_even_when_v0_is_huge(cube):
     V[-1] = V[-2] + 0.01           # 1e-8 of V(0), but 1 % of the value it rises from
     results.outputs["V"] = V[:, None]
     assert not compute_metrics(system.config, results)["lyapunov"]["non_increasing"]
+
+
+def test_lyapunov_terms_add_up_and_match_their_definitions(cube):
+    system, simulator = cube
+    rng = np.random.default_rng(3)
+    M = np.diag(np.array(system.model.mass_matrix(system.model.parameter_values)).diagonal())
+    for x in _random_states(system, 10, rng):
+        t = rng.uniform(0, 65)
+        terms = system.lyapunov_terms(t=t, x=x)
+        c = system.controller(t=t, eta=x[:6], v=x[6:12], theta_hat=x[12:])
+        s = np.array(c["s"]).ravel()
+        dtheta = x[12:] - system.theta_true
+        assert float(terms["V_kinetic"]) == pytest.approx(0.5 * s @ M @ s, rel=1e-12)
+        assert float(terms["V_potential"]) == pytest.approx(float(c["P"]), rel=1e-12, abs=1e-300)
+        assert float(terms["V_parameter"]) == pytest.approx(0.5 * dtheta @ np.linalg.solve(system.gains.Ld, dtheta), rel=1e-12)
+        V = float(system.lyapunov(t, x)[0])
+        assert V == pytest.approx(sum(float(v) for v in terms.values()), rel=1e-12)
