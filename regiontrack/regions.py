@@ -48,6 +48,12 @@ def _as_list(value, n, what):
     return [float(v) for v in values]
 
 
+def _coordinates_and_center(coordinates, center):
+    """Indices of the named coordinates in eta, and the centre (default 0) with one entry each."""
+    index = [coordinate_index(c) for c in coordinates]
+    return index, _as_list(0.0 if center is None else center, len(index), "center")
+
+
 def _squared_distance(d, index, center):
     """sum_j (d_j - c_j)^2 over the coordinates ``index``."""
     return ca.sum1(ca.vertcat(*[(d[j] - c) ** 2 for j, c in zip(index, center)]))
@@ -96,10 +102,9 @@ class Box(Region):
 
     def __post_init__(self):
         n = len(self.coordinates)
-        self.index = [coordinate_index(c) for c in self.coordinates]
+        self.index, self.center = _coordinates_and_center(self.coordinates, self.center)
         self.half_widths = _as_list(self.half_widths, n, "half_widths")
         self.kp = _as_list(self.kp, n, "kp")
-        self.center = _as_list(0.0 if self.center is None else self.center, n, "center")
 
     def functions(self, d):
         return [(d[j] - c) ** 2 - b**2 for j, b, c in zip(self.index, self.half_widths, self.center)]
@@ -115,10 +120,8 @@ class Ellipsoid(Region):
     center: Sequence[float] | None = None
 
     def __post_init__(self):
-        n = len(self.coordinates)
-        self.index = [coordinate_index(c) for c in self.coordinates]
-        self.semi_axes = _as_list(self.semi_axes, n, "semi_axes")
-        self.center = _as_list(0.0 if self.center is None else self.center, n, "center")
+        self.index, self.center = _coordinates_and_center(self.coordinates, self.center)
+        self.semi_axes = _as_list(self.semi_axes, len(self.index), "semi_axes")
         self.kp = [float(self.kp)]
 
     def functions(self, d):
@@ -136,9 +139,7 @@ class Sphere(Region):
     center: Sequence[float] | None = None
 
     def __post_init__(self):
-        n = len(self.coordinates)
-        self.index = [coordinate_index(c) for c in self.coordinates]
-        self.center = _as_list(0.0 if self.center is None else self.center, n, "center")
+        self.index, self.center = _coordinates_and_center(self.coordinates, self.center)
         self.kp = [float(self.kp)]
 
     def functions(self, d):
