@@ -20,7 +20,7 @@ from .config import Config  # noqa: E402
 from .expressions import parse_expression  # noqa: E402
 from .metrics import pipe_clearance  # noqa: E402
 from .regions import COORDINATES  # noqa: E402
-from .simulation import Results  # noqa: E402
+from .results import Results  # noqa: E402
 
 #: the figures a run writes (without extension)
 FIGURE_NAMES = ("errors", "errors_full", "path3d", "lyapunov", "parameters", "pipe")
