@@ -32,9 +32,11 @@ Sweep (per task):
 - anti-windup ablation: region tracking in a 0.3 m/s current with a 40x adaptation gain and
   25 N thrusters (heavy saturation), without remedy / projection / sigma / e-modification.
 
-Outputs (``--out``, default benchmarks/results): energy.csv (one row per run and window),
-energy.md (tables and conclusion), energy_vs_size.png, energy_vs_current.png,
-energy_antiwindup.csv.  ``--quick`` writes energy_quick.* instead.
+Outputs (``--out``, default benchmarks/results): energy_paper_law.csv (one row per run and
+window), energy_paper_law.md (tables and conclusion), energy_paper_law_vs_size.png,
+energy_paper_law_vs_current.png, energy_paper_law_antiwindup.csv.  ``--quick`` writes
+energy_paper_law_quick.* instead.  (energy.md is the issue-14 study, ``regiontrack study energy``,
+which adds the scheduled-damping law and the sliding-mode baselines.)
 """
 
 from __future__ import annotations
@@ -592,7 +594,7 @@ def write_report(path: Path, rows, tasks, speeds, nominal, seeds, prefix, elapse
     add.append("## Conclusion")
     add.append("")
     if quick:
-        add.append("A reduced sweep: the written conclusion is in `energy.md` (the full sweep); the numbers below "
+        add.append("A reduced sweep: the written conclusion is in `energy_paper_law.md` (the full sweep); the numbers below "
                    "are this run's.")
     else:
         add.extend(CONCLUSION_TEXT)
@@ -659,7 +661,7 @@ def write_report(path: Path, rows, tasks, speeds, nominal, seeds, prefix, elapse
 
 
 #: The written part of the conclusion. It quotes the full sweep (``python benchmarks/energy.py``,
-#: 3 seeds) whose data are in benchmarks/results/energy.csv; the "Measured" list and the tables
+#: 3 seeds) whose data are in benchmarks/results/energy_paper_law.csv; the "Measured" list and the tables
 #: below it are recomputed on every run.  Re-read it if the sweep or the configs change.
 CONCLUSION_TEXT = [
     "**On this plant, with the shipped gains, region tracking does not save energy.**",
@@ -811,7 +813,7 @@ def main(argv=None) -> int:
     speeds = QUICK_SPEEDS if args.quick else SPEEDS
     sizes = QUICK_SIZES if args.quick else SIZES
     seeds = args.seeds or (QUICK_SEEDS if args.quick else SEEDS)
-    prefix = "energy_quick" if args.quick else "energy"
+    prefix = "energy_paper_law_quick" if args.quick else "energy_paper_law"
     args.out.mkdir(parents=True, exist_ok=True)
     tmp = None
     if args.cache_dir is None:
