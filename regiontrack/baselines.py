@@ -117,6 +117,7 @@ def point_tracking_config(cfg: Config) -> Config:
     point = cfg.controller.point
     data["regions"] = point_region_entries(data["regions"], point.size, point.transition)
     data["controller"]["type"] = "region"
+    data["controller"]["sliding_mode"] = None   # smc / stsmc build on this surface; the switching is theirs
     return Config.model_validate(data)
 
 

@@ -289,6 +289,40 @@ class PointConfig(_Strict):
     transition: PositiveFloat = 1e-3
 
 
+#: six non-negative numbers, one per degree of freedom (a damping gain that may be zero)
+NonNegativeSix = Annotated[list[Annotated[float, Field(ge=0, allow_inf_nan=False)]],
+                           _entries(6, "surge, sway, heave, roll, pitch, yaw")]
+
+
+class DampingScheduleConfig(_Strict):
+    """Region-scheduled damping Kv(eta, t) = Kv_in + (Kv - Kv_in) w (see :mod:`regiontrack.damping`).
+
+    w is 0 deeper than ``width`` inside every region function and 1 on and outside any
+    boundary (a C^1 blend of the region functions); off (``null``) by default.
+    """
+
+    #: Kv_in: the damping deep inside the region (6 entries >= 0; Kv itself applies outside)
+    inside: NonNegativeSix
+    #: the blend layer's depth inside the boundary, in the units of the region's coordinates (m, rad):
+    #: one number for every region, or one per entry of ``regions``
+    width: Union[PositiveFloat, list[PositiveFloat]]
+    #: optional smooth dead band on the sliding vector inside the region (units of v: m/s, rad/s;
+    #: one number or 6): the inside damping acts on s - b tanh(s / b) instead of s
+    dead_band: Union[PositiveFloat, PositiveSix, None] = None
+
+
+class SlidingModeConfig(_Strict):
+    """Switching gains of ``controller.type: smc`` / ``stsmc`` (see :mod:`regiontrack.sliding_mode`)."""
+
+    #: smc: K of -K sat(s / layer) (N, N m); stsmc: k1 of -k1 |s|^(1/2) sign(s) (N (s/m)^(1/2), ...)
+    gain: PositiveSix
+    #: stsmc only: k2 of z' = -k2 sign(s) (N/s, N m/s)
+    integral_gain: PositiveSix | None = None
+    #: boundary layer width of sign(s) (m/s, rad/s; one number or 6): sat(s / layer) for smc,
+    #: s / sqrt(s^2 + layer^2) for stsmc
+    layer: Union[PositiveFloat, PositiveSix]
+
+
 class ControllerConfig(_Strict):
     """Kv (eq. 17, six entries) and alpha (eq. 11); the controller type and its extra gains.
 
@@ -298,14 +332,21 @@ class ControllerConfig(_Strict):
       region's (needs ``potential_limit`` on every region); see :mod:`regiontrack.baselines`.
     - ``pd``: PD plus gravity/buoyancy compensation setpoint control (Fossen):
       tau = g(eta) - J^T (Kp (eta - eta_o(t)) + Kd eta'), no adaptation; Kd defaults to Kv.
+    - ``smc``: sliding-mode point tracking with a boundary layer, ``stsmc``: super-twisting
+      sliding-mode point tracking; both on the point tracker's sliding surface with the nominal
+      model as equivalent control (see :mod:`regiontrack.sliding_mode`).
     """
 
-    type: Literal["region", "point", "pd"] = "region"
+    type: Literal["region", "point", "pd", "smc", "stsmc"] = "region"
     Kv: PositiveSix
     alpha: PositiveFloat = 1.0
     Kp: PositiveSix | None = None   # pd only
     Kd: PositiveSix | None = None   # pd only (default: Kv)
     point: PointConfig = Field(default_factory=PointConfig)
+    #: region only: region-scheduled damping (off by default: the paper's constant Kv)
+    damping_schedule: DampingScheduleConfig | None = None
+    #: smc / stsmc only: the switching term
+    sliding_mode: SlidingModeConfig | None = None
 
     @model_validator(mode="after")
     def _pd_gains(self):
@@ -313,6 +354,20 @@ class ControllerConfig(_Strict):
             raise ValueError("Kp: controller.type pd needs Kp (6 entries)")
         if self.type != "pd" and (self.Kp is not None or self.Kd is not None):
             raise ValueError("Kp: Kp and Kd are used only by controller.type pd")
+        if self.damping_schedule is not None and self.type != "region":
+            raise ValueError(f"damping_schedule: is used only by controller.type region (got {self.type!r})")
+        sliding = self.type in ("smc", "stsmc")
+        if sliding and self.sliding_mode is None:
+            raise ValueError(f"sliding_mode: controller.type {self.type} needs sliding_mode "
+                             "(gain, layer; stsmc also integral_gain)")
+        if not sliding and self.sliding_mode is not None:
+            raise ValueError("sliding_mode: is used only by controller.type smc and stsmc")
+        if sliding:
+            has_k2 = self.sliding_mode.integral_gain is not None
+            if self.type == "stsmc" and not has_k2:
+                raise ValueError("sliding_mode.integral_gain: controller.type stsmc needs it (6 entries)")
+            if self.type == "smc" and has_k2:
+                raise ValueError("sliding_mode.integral_gain: is used only by controller.type stsmc")
         return self
 
 
@@ -571,10 +626,18 @@ class Config(_Strict):
         problems += _check_smooth(entries, self.simulation.duration, "reference.scaling")
         problems += _check_scaling(self.reference.scaling, self.simulation.duration)
         problems += self._check_plant_and_adaptation()
+        problems += self._check_damping_schedule()
         if problems:
             raise ValueError(" | ".join(problems))
         return self
 
+
+    def _check_damping_schedule(self) -> list[str]:
+        schedule = self.controller.damping_schedule
+        if schedule is None or not isinstance(schedule.width, list) or len(schedule.width) == len(self.regions):
+            return []
+        return [f"controller.damping_schedule.width: needs one entry per region ({len(self.regions)}) or one "
+                f"number, got {len(schedule.width)}"]
 
     def _check_plant_and_adaptation(self) -> list[str]:
         problems = []

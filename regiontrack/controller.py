@@ -15,6 +15,7 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
+from .damping import DampingSchedule
 from .kinematics import jacobian, jacobian_inverse
 from .model import VehicleModel
 from .parameters import ParameterSplit, regressor
@@ -62,6 +63,13 @@ class ControlLaw:
     y0: ca.SX
     tau: ca.SX
     theta_hat_dot: ca.SX
+    #: with a damping schedule: the blend w (0 deep inside, 1 outside) and the damping force
+    #: Kv(eta, t) s that tau subtracts (docs/energy_aware.md); None for the paper's constant Kv
+    blend: ca.SX | None = None
+    damping: ca.SX | None = None
+    #: internal states of the controller (e.g. the super-twisting integral), appended to x last
+    state: ca.SX | None = None
+    state_dot: ca.SX | None = None
 
 
 def _inverse(S: ca.SX) -> ca.SX:
@@ -78,6 +86,7 @@ def build_control_law(
     S: ca.SX,
     t: ca.SX,
     gains: Gains,
+    schedule: DampingSchedule | None = None,
 ) -> ControlLaw:
     """Build eqs. (5), (8)-(13), (16)-(18) for the given model, regions and reference.
 
@@ -94,6 +103,8 @@ def build_control_law(
     t : casadi.SX
         The time symbol of ``eta_o`` and ``S``.
     gains : Gains
+    schedule : DampingSchedule, optional
+        Region-scheduled damping Kv(eta, t) in place of the constant Kv of eq. (17).
     """
     eta = ca.SX.sym("eta", 6)
     v = ca.SX.sym("v", 6)
@@ -139,7 +150,12 @@ def build_control_law(
 
     Kv = ca.DM(gains.Kv)
     Ld = ca.DM(gains.Ld)
-    tau = -J.T @ S.T @ region_error - Kv @ sliding + Yd @ theta_hat + y0   # eq. (17)
+    blend = damping = None
+    if schedule is None:
+        tau = -J.T @ S.T @ region_error - Kv @ sliding + Yd @ theta_hat + y0   # eq. (17)
+    else:
+        blend, damping = schedule.damping(gains.Kv, sliding, f, grad_f @ S)
+        tau = -J.T @ S.T @ region_error - damping + Yd @ theta_hat + y0      # eq. (17) with Kv(eta, t)
     theta_hat_dot = -Ld @ Yd.T @ sliding                                    # eq. (18)
 
     return ControlLaw(
@@ -147,5 +163,5 @@ def build_control_law(
         d_eta=d_eta, d_eta_scaled=d_eta_scaled, f=f, grad_f=grad_f, region_error=region_error,
         potential=potential, reference_velocity=reference_velocity,
         reference_acceleration=reference_acceleration, sliding=sliding, Yd=Yd, y0=y0,
-        tau=tau, theta_hat_dot=theta_hat_dot,
+        tau=tau, theta_hat_dot=theta_hat_dot, blend=blend, damping=damping,
     )

@@ -56,7 +56,7 @@ from typing import Any, Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .config import Config, load_config
+from .config import Config, ConfigError, load_config
 from .kinematics import PITCH_LIMIT
 from .model import ODIN_PARAMETERS
 
@@ -506,6 +506,9 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     start = time.perf_counter()
     cfg: Config = load_config(config)
     system = build(cfg)
+    if system.n_controller_states:
+        raise ConfigError([("controller.type", f"{cfg.controller.type} has internal controller states; the "
+                                               "firmware export handles the stateless controllers only")], None)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(out / "build", ignore_errors=True)

@@ -202,12 +202,12 @@ def compute_metrics(config: Config, results: Results) -> dict:
     }
     plant = config.plant
     # projection keeps V' <= the bound of eq. (22) (with theta_d inside the box); leakage does not
-    modified = (plant.current is not None or plant.thrusters is not None or config.controller.type == "pd"
+    modified = (plant.current is not None or plant.thrusters is not None or config.controller.type in ("pd", "smc", "stsmc")
                 or config.adaptation.leakage is not None)
     if modified:
         metrics["lyapunov"]["applicable"] = False
-        metrics["lyapunov"]["note"] = ("eq. (22) does not apply to this run (current, thrusters, PD or a modified "
-                                       "adaptive law); V is reported for information")
+        metrics["lyapunov"]["note"] = ("eq. (22) does not apply to this run (current, thrusters, PD, sliding mode or "
+                                       "a modified adaptive law); V is reported for information")
     if "tau_applied" in out:
         metrics["plant"] = energy_metrics(config, results, tolerance=config.metrics.entry_tolerance)
     clearance = pipe_clearance(config, results.eta)

@@ -84,7 +84,8 @@ def output_function(system: System) -> ca.Function:
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
     eta, v, theta_hat = x[:6], x[6:12], x[12:12 + system.n_theta]
-    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat)
+    state = {"controller_state": x[system.nx - system.n_controller_states:]} if system.n_controller_states else {}
+    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **state)
     lyap = system.lyapunov(t=t, x=x)
     mon = system.monitor(t=t, x=x)
     grad_norm = ca.sqrt(ca.sum2(mon["grad_f"] ** 2))

@@ -20,6 +20,8 @@ from .controller import ControlLaw, Gains, build_control_law
 from .expressions import parse_expression
 from .kinematics import pitch_singularity_margin
 from .baselines import pd_gravity_law, point_tracking_config
+from .damping import DampingSchedule
+from .sliding_mode import sliding_mode_law
 from .environment import CurrentModel, GaussMarkov
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
@@ -125,6 +127,9 @@ class System:
     current: CurrentModel | None = None
     n_extra: int = 0
     extra_state_names: list[str] = field(default_factory=list)
+    #: internal controller states (the last entries of x, included in n_extra; the controller
+    #: Function's extra input ``controller_state``), e.g. the super-twisting integral
+    n_controller_states: int = 0
 
     @property
     def parameter_names(self) -> list[str]:
@@ -178,7 +183,7 @@ def build(cfg) -> System:
     except ValueError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
     task_regions = [make_region(r) for r in cfg.regions]
-    if cfg.controller.type == "point":   # the same law on regions shrunk to their centres
+    if cfg.controller.type in ("point", "smc", "stsmc"):   # the same law on regions shrunk to their centres
         regions = [make_region(r) for r in point_tracking_config(cfg).regions]
     else:
         regions = task_regions
@@ -200,12 +205,16 @@ def build(cfg) -> System:
         alpha=float(cfg.controller.alpha),
     )
     try:
-        law = build_control_law(model, split, regions, eta_o, S, t, gains)
+        law = build_control_law(model, split, regions, eta_o, S, t, gains, _damping_schedule(cfg, regions))
     except NonlinearParametrizationError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
     if cfg.controller.type == "pd":
         Kd = cfg.controller.Kd if cfg.controller.Kd is not None else cfg.controller.Kv
         law = pd_gravity_law(law, model, model.parameter_values, cfg.controller.Kp, Kd)
+    if cfg.controller.type in ("smc", "stsmc"):
+        sm = cfg.controller.sliding_mode
+        law = sliding_mode_law(law, split.true_values, cfg.controller.type, cfg.controller.Kv, sm.gain, sm.layer,
+                               sm.integral_gain)
     theta_hat0 = _initial_estimate(cfg, split)
     law = _robust_adaptation(cfg, law, split, gains, theta_hat0)
 
@@ -221,11 +230,12 @@ def build(cfg) -> System:
     regressor = ca.Function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
                             ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
 
+    state = [law.state] if law.state is not None else []
     controller = ca.Function(
-        "controller", [t, eta, v, theta_hat],
+        "controller", [t, eta, v, theta_hat] + state,
         [law.tau, law.theta_hat_dot, law.sliding, law.reference_velocity, law.reference_acceleration,
          law.region_error, law.f, law.eta_o, law.potential],
-        ["t", "eta", "v", "theta_hat"],
+        ["t", "eta", "v", "theta_hat"] + ["controller_state"] * len(state),
         ["tau", "theta_hat_dot", "s", "vr", "vr_dot", "dxi", "f", "eta_o", "P"],
     )
 
@@ -234,8 +244,8 @@ def build(cfg) -> System:
     p_true = ca.DM(model.parameter_values)
     plant = _build_plant(cfg, model, p_true, t, eta, v, law.tau)
     eta_dot, v_dot = plant["eta_dot"], plant["v_dot"]
-    x = ca.vertcat(eta, v, theta_hat, plant["extra"])
-    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot, plant["extra_dot"])
+    x = ca.vertcat(eta, v, theta_hat, plant["extra"], *state)
+    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot, plant["extra_dot"], *([law.state_dot] if state else []))
     closed_loop = ca.Function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
     plant_outputs = None
     if plant["extended"]:
@@ -253,8 +263,12 @@ def build(cfg) -> System:
     V_kinetic = 0.5 * s.T @ M_true @ s
     V_parameter = 0.5 * d_theta.T @ Ld_inv @ d_theta
     V = V_kinetic + law.potential + V_parameter
-    V_dot_bound = (-s.T @ ca.DM(gains.Kv) @ s - s.T @ D_true @ s
-                   - gains.alpha * law.region_error.T @ law.region_error)
+    if law.damping is None:
+        V_dot_bound = (-s.T @ ca.DM(gains.Kv) @ s - s.T @ D_true @ s
+                       - gains.alpha * law.region_error.T @ law.region_error)
+    else:   # region-scheduled damping: Kv s -> Kv(eta, t) s (docs/energy_aware.md, eq. E5)
+        V_dot_bound = (-s.T @ law.damping - s.T @ D_true @ s
+                       - gains.alpha * law.region_error.T @ law.region_error)
     lyapunov = ca.Function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
     lyapunov_terms = ca.Function("lyapunov_terms", [t, x], [V_kinetic, law.potential, V_parameter],
                                  ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
@@ -262,10 +276,12 @@ def build(cfg) -> System:
                           ["t", "x"], ["pitch_margin", "grad_f"])
 
     eta0 = cfg.initial_state.eta_values()
+    n_state = law.state.numel() if state else 0
     x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
-                         np.zeros(plant["extra"].numel())])   # thrusters start at rest
+                         np.zeros(plant["extra"].numel()),    # thrusters start at rest
+                         np.zeros(n_state)])                  # controller states (z(0) = 0)
 
-    if cfg.controller.type == "point":
+    if cfg.controller.type in ("point", "smc", "stsmc"):
         f_task, grad_task = _region_functions(task_regions, S @ law.d_eta)
     else:
         f_task, grad_task = law.f, law.grad_f
@@ -280,9 +296,21 @@ def build(cfg) -> System:
         build_seconds=time.perf_counter() - start,
         region_gains=np.array([k for r in regions for k in r.gains()]),
         task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
-        current=plant["current_model"], n_extra=int(plant["extra"].numel()),
-        extra_state_names=plant["extra_names"],
+        current=plant["current_model"], n_extra=int(plant["extra"].numel()) + n_state,
+        extra_state_names=plant["extra_names"] + [f"controller_state[{j}]" for j in range(n_state)],
+        n_controller_states=n_state,
     )
+
+
+def _damping_schedule(cfg: Config, regions: list[rg.Region]) -> DampingSchedule | None:
+    """``controller.damping_schedule`` with one blend width per region function (None: off)."""
+    ds = cfg.controller.damping_schedule
+    if ds is None:
+        return None
+    per_entry = ds.width if isinstance(ds.width, list) else [ds.width] * len(regions)
+    widths = [w for region, w in zip(regions, per_entry) for _ in region.gains()]
+    band = None if ds.dead_band is None else _gain_vector(ds.dead_band, 6)
+    return DampingSchedule(np.asarray(ds.inside, dtype=float), np.asarray(widths), band)
 
 
 def _region_functions(regions: list[rg.Region], d_eta_scaled):
@@ -299,7 +327,7 @@ def _robust_adaptation(cfg: Config, law: ControlLaw, split: ParameterSplit, gain
     from .adaptation import leak, project, resolve_bounds
 
     ad = cfg.adaptation
-    if cfg.controller.type == "pd" or (ad.leakage is None and ad.projection is None) or not split.names:
+    if cfg.controller.type in ("pd", "smc", "stsmc") or (ad.leakage is None and ad.projection is None) or not split.names:
         return law
     rate = law.theta_hat_dot
     if ad.leakage is not None:
