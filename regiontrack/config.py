@@ -16,14 +16,16 @@ from typing import Annotated, Literal, Union
 import casadi as ca
 import numpy as np
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
+                      model_validator)
 from scipy.optimize import brentq, minimize_scalar
 
 from .expressions import ExpressionError, parse_expression
 from .kinematics import PITCH_LIMIT
-from .model import COEFFICIENT_LENGTHS, ODIN_PARAMETERS, ODIN_STRUCTURE
+from .model import COEFFICIENT_LENGTHS, ODIN_PARAMETERS, ODIN_STRUCTURE, VehicleModel, physical_problems, resolve_structure
 from .parameters import DEFAULT_ADAPTED
 from .regions import COORDINATES
+from .vehicles import PresetError, load_preset
 
 __all__ = ["Config", "ConfigError", "load_config", "format_validation_error"]
 
@@ -88,32 +90,116 @@ def _positive_list(values, n: int | None, what: str):
 
 
 # --------------------------------------------------------------------------- vehicle
-class StructureConfig(_Strict):
-    """How the model coefficients are made of the vehicle parameters (expressions)."""
+class RigidBodyConfig(_Strict):
+    """General form: the rigid body (expressions of the vehicle parameters, SI)."""
 
-    mass: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["mass"]))
+    mass: Expression                                            # kg
+    #: kg m^2 about the body origin: 3 diagonal entries, or a symmetric 3x3 matrix
+    inertia: Union[list[Expression], list[list[Expression]]]
+    center_of_gravity: list[Expression] = Field(default_factory=lambda: [0.0, 0.0, 0.0])   # m, r_g
+
+
+class HydrostaticsConfig(_Strict):
+    """General form: weight and buoyancy (N) and the centre of buoyancy r_b (m); g(eta) uses
+    these with rigid_body.center_of_gravity (Fossen's gvect)."""
+
+    weight: Expression
+    buoyancy: Expression
+    center_of_buoyancy: list[Expression] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+class StructureConfig(_Strict):
+    """How the model coefficients are made of the vehicle parameters (expressions).
+
+    Inertia: ``mass`` (lumped: the diagonal of M, ODIN's default) or ``rigid_body`` plus
+    ``added_mass`` (general: M = M_RB + diag(M_A)).  Restoring: ``restoring`` (lumped: the four
+    gvect lumps, ODIN's default) or ``hydrostatics`` (general: W, B, r_b with r_g).  See
+    :mod:`regiontrack.model`.
+    """
+
+    mass: list[Expression] | None = None
     linear_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["linear_damping"]))
     quadratic_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["quadratic_damping"]))
-    restoring: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["restoring"]))
+    restoring: list[Expression] | None = None
+    rigid_body: RigidBodyConfig | None = None
+    added_mass: list[Expression] | None = None       # kg, kg m^2: positive magnitudes (-X_udot, ...)
+    hydrostatics: HydrostaticsConfig | None = None
 
     @model_validator(mode="after")
     def _lengths(self):
-        for key, n in COEFFICIENT_LENGTHS.items():
-            if len(getattr(self, key)) != n:
-                raise ValueError(f"{key} needs {n} entries, got {len(getattr(self, key))}")
+        try:
+            resolve_structure(self.model_dump())
+        except ValueError as exc:
+            raise ValueError(str(exc).replace("vehicle.structure.", "").replace("vehicle.structure: ", "")) from None
+        if self.rigid_body is None and self.mass is None:
+            self.mass = list(ODIN_STRUCTURE["mass"])
+        if self.hydrostatics is None and self.restoring is None:
+            self.restoring = list(ODIN_STRUCTURE["restoring"])
         return self
+
+    def expressions(self):
+        """(key path, expression) of every entry, e.g. ('rigid_body.inertia[1]', 'I_y')."""
+        for key, value in self.model_dump().items():
+            if value is None:
+                continue
+            items = value.items() if isinstance(value, dict) else [("", value)]
+            for sub, entries in items:
+                path = f"{key}.{sub}" if sub else key
+                if not isinstance(entries, list):
+                    yield path, entries
+                    continue
+                for i, entry in enumerate(entries):
+                    if isinstance(entry, list):
+                        yield from ((f"{path}[{i}][{j}]", e) for j, e in enumerate(entry))
+                    else:
+                        yield f"{path}[{i}]", entry
+
+
+def _merge_part(base: dict, override: dict) -> dict:
+    """A preset's structure with a config's parts on top (the dict parts merged one level deep)."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = {**out[key], **value}
+        else:
+            out[key] = value
+    return out
 
 
 class VehicleConfig(_Strict):
-    """The vehicle: physical parameter values (SI) and the model structure."""
+    """The vehicle: a preset (optional), physical parameter values (SI) and the model structure.
 
+    Without ``preset`` the vehicle is ODIN (the ``odin`` preset's numbers, lumped form). With
+    ``preset: bluerov2_heavy`` (see :mod:`regiontrack.vehicles`) its parameters, structure and
+    hull radius are the defaults and every entry given here overrides the preset's.
+    """
+
+    preset: str | None = None
     parameters: dict[str, FiniteFloat] = Field(default_factory=dict)
     structure: StructureConfig = Field(default_factory=StructureConfig)
     hull_radius: PositiveFloat = 0.315  # m, for clearance to obstacles
 
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_preset(cls, data):
+        if not isinstance(data, dict) or data.get("preset") is None:
+            return data
+        try:
+            preset = load_preset(str(data["preset"]))
+        except PresetError as exc:
+            raise ValueError(f"preset: {exc}") from None
+        merged = dict(data)
+        merged["parameters"] = {**preset.values, **(data.get("parameters") or {})}
+        structure = data.get("structure") or {}
+        merged["structure"] = _merge_part(preset.structure, structure) if isinstance(structure, dict) else structure
+        merged.setdefault("hull_radius", float(preset.hull_radius["value"]))
+        return merged
+
     @field_validator("parameters")
     @classmethod
-    def _merge_defaults(cls, value):
+    def _merge_defaults(cls, value, info: ValidationInfo):
+        if info.data.get("preset") is not None:
+            return value   # the preset's numbers, merged in before validation
         merged = {name: v for name, (v, _, _) in ODIN_PARAMETERS.items()}
         merged.update(value)
         return merged
@@ -122,14 +208,19 @@ class VehicleConfig(_Strict):
     def _structure_names(self):
         names = tuple(self.parameters)
         problems = []
-        for key in COEFFICIENT_LENGTHS:
-            for i, entry in enumerate(getattr(self.structure, key)):
-                try:
-                    _check_expression(entry, names)
-                except ValueError as exc:
-                    problems.append(f"structure.{key}[{i}]: {exc}")
+        for path, entry in self.structure.expressions():
+            try:
+                _check_expression(entry, names)
+            except ValueError as exc:
+                problems.append(f"structure.{path}: {exc}")
         if problems:
             raise ValueError(" | ".join(problems))
+        if self.structure.rigid_body is not None:   # the general form: check that it is physical
+            model = VehicleModel(self.parameters, self.structure.model_dump())
+            problems = physical_problems(model)
+            if problems:
+                raise ValueError(" | ".join(f"structure: {p} (parameters {'preset ' + self.preset if self.preset else ''}"
+                                            f"{' + ' if self.preset else ''}vehicle.parameters)" for p in problems))
         return self
 
 
@@ -601,6 +692,29 @@ class Config(_Strict):
     pipe: PipeConfig | None = None
     plots: PlotConfig = Field(default_factory=PlotConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_defaults(cls, data):
+        """A vehicle preset also supplies the default adapted set and, for ``plant.thrusters``
+        without positions, its thruster layout, limits and dead band."""
+        vehicle = data.get("vehicle") if isinstance(data, dict) else None
+        if not isinstance(vehicle, dict) or vehicle.get("preset") is None:
+            return data
+        try:
+            preset = load_preset(str(vehicle["preset"]))
+        except PresetError:
+            return data   # reported at vehicle.preset
+        data = dict(data)
+        adaptation = data.get("adaptation")
+        if adaptation is None or isinstance(adaptation, dict):
+            data["adaptation"] = {"parameters": list(preset.adapted), **(adaptation or {})}
+        plant = data.get("plant")
+        if isinstance(plant, dict) and isinstance(plant.get("thrusters"), dict):
+            thrusters = plant["thrusters"]
+            if thrusters.get("positions") is None and thrusters.get("directions") is None and preset.thrusters:
+                data["plant"] = {**plant, "thrusters": {**preset.thruster_settings(), **thrusters}}
+        return data
 
     @model_validator(mode="after")
     def _cross_checks(self):

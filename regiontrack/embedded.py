@@ -59,6 +59,7 @@ import numpy as np
 from .config import Config, ConfigError, load_config
 from .kinematics import PITCH_LIMIT
 from .model import ODIN_PARAMETERS
+from .vehicles import load_preset
 
 __all__ = [
     "PRECISIONS",
@@ -434,8 +435,10 @@ def _c_matrix(matrix, precision: str, width: int) -> str:
     return "{\n" + ",\n".join(rows) + "\n}"
 
 
-def _parameter_info(name: str) -> tuple[str, str]:
-    if name in ODIN_PARAMETERS:
+def _parameter_info(name: str, preset: str | None = None) -> tuple[str, str]:
+    if preset is not None and name in load_preset(preset).parameters:
+        return load_preset(preset).info(name)
+    if preset is None and name in ODIN_PARAMETERS:
         _, unit, meaning = ODIN_PARAMETERS[name]
         return unit, meaning
     return "(config)", "parameter defined by the config's vehicle.parameters"
@@ -573,7 +576,7 @@ def _template_values(system, cfg, precision, target, work, rt_version) -> dict[s
     n = len(names)
     macros = []
     for i, name in enumerate(names):
-        unit, meaning = _parameter_info(name)
+        unit, meaning = _parameter_info(name, system.config.vehicle.preset)
         macro = "RT_THETA_" + re.sub(r"\W", "_", name)
         macros.append(f"#define {macro} {i}   /**< {name} [{unit}]: {meaning} */")
     c, p, r = work[CONTROLLER], work[PLANT], work[PLANT_RK4]
@@ -999,7 +1002,7 @@ def render_readme(report: ExportReport, system, cfg, values: Mapping[str, str]) 
     add("| index | macro | name | unit | meaning | config value | theta_hat(0) |")
     add("|---|---|---|---|---|---|---|")
     for i, name in enumerate(names):
-        unit, meaning = _parameter_info(name)
+        unit, meaning = _parameter_info(name, system.config.vehicle.preset)
         macro = "RT_THETA_" + re.sub(r"\W", "_", name)
         add(f"| {i} | `{macro}` | `{name}` | {unit} | {meaning} | {system.theta_true[i]:.6g} | "
             f"{system.theta_hat0[i]:.6g} |")

@@ -379,13 +379,19 @@ def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_comman
             gm = GaussMarkov(np.broadcast_to(np.asarray(g.sigma, dtype=float), (3,)).tolist(),
                              g.time_constant, g.seed, g.sample_time)
         model_c = CurrentModel(cc.velocity, gm, cc.depth_factor, cfg.simulation.duration)
-        M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(pc.added_mass)
+        added_mass = pc.added_mass
+        if model.general_inertia:   # the vehicle's own M_A (structure.added_mass)
+            if "added_mass" in pc.model_fields_set:
+                raise ConfigError([("plant.added_mass", "the vehicle's general structure has its own added mass "
+                                                        "(vehicle.structure.added_mass); leave plant.added_mass out")])
+            added_mass = np.array(ca.evalf(ca.diag(model.added_mass_matrix(p_true)))).ravel().tolist()
+        M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(added_mass)
         if np.any(M_RB <= 0):
             raise ConfigError([("plant.added_mass", f"exceeds the vehicle's mass matrix: M - M_A = {list(M_RB)} "
                                                     "must be positive (the rigid-body part)")])
         nu_c = model_c.body_velocity(t, eta)
         nu_c_dot = model_c.body_velocity_rate(t, eta, v)
-        eta_dot, v_dot = model.forward_dynamics_in_current(p_true, eta, v, tau, nu_c, nu_c_dot, pc.added_mass)
+        eta_dot, v_dot = model.forward_dynamics_in_current(p_true, eta, v, tau, nu_c, nu_c_dot, added_mass)
         current = model_c.earth_velocity(t, eta[2])
         out["current_model"] = model_c
     else:
