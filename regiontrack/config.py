@@ -537,9 +537,11 @@ class InitialStateConfig(_Strict):
 class SanityConfig(_Strict):
     """Bounds past which a run is declared divergent (and stopped).
 
-    They are checked at every saved sample (``simulation.output_step``), not at
-    every integrator step: a transient that rises and falls between two samples
-    is not seen (sample finer to catch it).
+    All are checked at every saved sample (``simulation.output_step``). With RK4,
+    finiteness of the state, the pitch singularity (|cos theta| < 1e-3 or theta
+    crossing +-90 deg) and ``max_speed`` are also checked after every integration
+    step inside the compiled loop, so a transient between two samples is caught
+    with the time of the step.
     """
 
     max_position_error: PositiveFloat = 1e3   # m, |eta_1..3 - eta_o|

@@ -30,6 +30,7 @@ from .system import System
 __all__ = [
     "rk4_step",
     "rollout_function",
+    "step_watch",
     "output_function",
     "Results",
     "Simulator",
@@ -66,13 +67,66 @@ def rk4_step(closed_loop: ca.Function, nx: int) -> ca.Function:
     return ca.Function("rk4_step", [xt, h], [ca.vertcat(x_next, t + h)], ["xt", "h"], ["xt_next"])
 
 
-def rollout_function(step: ca.Function, steps_per_sample: int, samples: int, name: str = "rollout") -> ca.Function:
-    """``rollout(xt0, h) -> XT``: ``samples`` columns, each ``steps_per_sample`` RK4 steps apart."""
+def _pairwise(values: list, op):
+    """Reduce ``values`` with ``op`` as a balanced tree (short dependency chains in the C)."""
+    while len(values) > 1:
+        values = [op(values[i], values[i + 1]) if i + 1 < len(values) else values[i]
+                  for i in range(0, len(values), 2)]
+    return values[0]
+
+
+def step_watch(nx: int, max_speed: float) -> ca.Function:
+    """``watch(x, x_next) -> cause``: the sanity checks applied after every integration step.
+
+    cause is 0 when all hold, else the first failing check: 1 a state component is not
+    finite (the sum of all is NaN or infinite then), 2 the pitch singularity (|cos theta| <
+    1e-3 after the step, or cos theta changed sign during it), 3 some |v_i| > max_speed.
+    Comparisons are false for NaN, so a NaN fails every ``<=`` check (no isfinite in C).
+    """
+    x, x_next = ca.SX.sym("x", nx), ca.SX.sym("x_next", nx)
+    finite = ca.fabs(_pairwise(ca.vertsplit(x_next), lambda a, b: a + b)) <= np.finfo(float).max
+    cos_now, cos_next = ca.cos(x[4]), ca.cos(x_next[4])
+    pitch_ok = ca.logic_and(ca.fabs(cos_next) >= np.cos(PITCH_LIMIT), cos_now * cos_next > 0)
+    speed_ok = _pairwise([ca.fabs(e) for e in ca.vertsplit(x_next[6:12])], ca.fmax) <= max_speed
+    cause = ca.if_else(finite, ca.if_else(pitch_ok, ca.if_else(speed_ok, 0, 3), 2), 1)
+    return ca.Function("step_watch", [x, x_next], [cause], ["x", "x_next"], ["cause"])
+
+
+def _watched(step: ca.Function, watch: ca.Function) -> ca.Function:
+    """The step on [xt; t_bad; cause; x_bad]: the part after xt records the first failed check
+    (the time at the end of that step, its cause and the state there) and is carried unchanged
+    after it.  The xt part is the step itself, so watching never changes the trajectory."""
+    nxt = step.size1_in(0)
+    xw, h = ca.MX.sym("xw", 2 * nxt + 1), step.mx_in(1)
+    xt = xw[:nxt]
+    xt_next = step(xt, h)
+    cause = watch(xt[:nxt - 1], xt_next[:nxt - 1])
+    first = ca.logic_and(xw[nxt + 1] == 0, cause > 0)
+    record = ca.vertcat(xt_next[nxt - 1], cause, xt_next[:nxt - 1])
+    return ca.Function("rk4_watched", [xw, h], [ca.vertcat(xt_next, ca.if_else(first, record, xw[nxt:]))],
+                       ["xw", "h"], ["xw_next"])
+
+
+def rollout_function(step: ca.Function, steps_per_sample: int, samples: int, name: str = "rollout",
+                     watch: ca.Function | None = None) -> ca.Function:
+    """``rollout(xt0, h) -> XT``: ``samples`` columns, each ``steps_per_sample`` RK4 steps apart.
+
+    With ``watch`` (see :func:`step_watch`) the checks run after every step, inside the
+    compiled loop, and a second output ``watch`` ((nx + 2) x samples) holds, per sample, the
+    time, cause and state of the first failed check so far (cause 0: none yet).
+    """
     xt, h = step.mx_in(0), step.mx_in(1)
+    if watch is not None:
+        step = _watched(step, watch)
+    carried = step.mx_in(0)
     block = step.fold(steps_per_sample) if steps_per_sample > 1 else step
-    block = ca.Function("rk4_block", [xt, h], [block(xt, h)], ["xt", "h"], ["xt_next"])
+    block = ca.Function("rk4_block", [carried, h], [block(carried, h)], ["xt", "h"], ["xt_next"])
     accumulated = block.mapaccum(samples)   # casadi may rename it (e.g. for N a power of 10)
-    return ca.Function(name, [xt, h], [accumulated(xt, h)], ["xt0", "h"], ["XT"])
+    if watch is None:
+        return ca.Function(name, [xt, h], [accumulated(xt, h)], ["xt0", "h"], ["XT"])
+    nxt = xt.size1()
+    XW = accumulated(ca.vertcat(xt, ca.DM.zeros(nxt + 1)), h)
+    return ca.Function(name, [xt, h], [XW[:nxt, :], XW[nxt:, :]], ["xt0", "h"], ["XT", "watch"])
 
 
 def output_function(system: System) -> ca.Function:
@@ -159,7 +213,9 @@ class Simulator:
                  ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
         if self.sim.integrator == "rk4":
             step = rk4_step(system.closed_loop, system.nx)
-            funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk")]
+            watch = step_watch(system.nx, self.sim.sanity.max_speed)
+            funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
+                                             watch=watch)]
         else:
             rhs = cvodes_rhs(system)
             funcs += [rhs, rhs.jacobian()]
@@ -201,6 +257,7 @@ class Simulator:
             while done < n_samples_total:
                 if interrupt.requested:
                     raise KeyboardInterrupt
+                self._step_watch = None
                 try:
                     chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
                 except RuntimeError as exc:
@@ -213,7 +270,15 @@ class Simulator:
                     break
                 take = min(len(chunk), n_samples_total - done)
                 chunk = chunk[:take]
-                bad_row, reason = self._first_divergent(chunk)
+                bad_row, reason = self._first_divergent(chunk, previous_pitch=xt[4])
+                step_row, step_reason = self._first_failed_step(take) if self.sim.integrator == "rk4" else (None, "")
+                if step_row is not None and (bad_row is None or step_row <= bad_row):
+                    bad_row = step_row
+                    times.append(chunk[:bad_row, -1])
+                    states.append(chunk[:bad_row, :-1])
+                    status = "diverged"
+                    message = f"simulation diverged {step_reason}. " + _advice(self.sim)
+                    break
                 if bad_row is not None:
                     times.append(chunk[:bad_row, -1])
                     states.append(chunk[:bad_row, :-1])
@@ -250,8 +315,32 @@ class Simulator:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
         if getattr(self, "_rollout", None) is None:
             self._rollout = ZeroCopyCall(self.library["rollout_chunk"])
-        (XT,) = self._rollout(xt, self.sim.step)
+        XT, watch = self._rollout(xt, self.sim.step)
+        self._step_watch = watch.copy()
         return XT.copy()
+
+    def _first_failed_step(self, take: int):
+        """(row, reason) of the first sample after an integration step that failed a check of
+        :func:`step_watch` (the samples before it are clean), else (None, '')."""
+        watch = getattr(self, "_step_watch", None)
+        if watch is None:
+            return None, ""
+        failed = np.flatnonzero(watch[:take, 1] > 0)
+        if failed.size == 0:
+            return None, ""
+        t_bad, cause, x = watch[failed[0], 0], int(watch[failed[0], 1]), watch[failed[0], 2:]
+        names = state_names(self.system)
+        if cause == 1:
+            j = int(np.flatnonzero(~np.isfinite(x))[0])
+            reason = f"{names[j]} became {x[j]} (not finite)"
+        elif cause == 2:
+            reason = (f"eta[4] (theta) = {x[4]:.6g} rad reached or crossed the Euler-angle singularity "
+                      "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
+        else:
+            j = int(np.argmax(np.abs(x[6:12])))
+            reason = f"{names[6 + j]} = {x[6 + j]:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
+        return int(failed[0]), (f"at t = {t_bad:.6g} s (checked at the integration step ending there, "
+                                f"between saved samples): {reason}")
 
     def _cvodes_chunk(self, library: CompiledLibrary):
         """A stepper that integrates one chunk with CVODES (BDF) over the compiled right side."""
@@ -272,8 +361,12 @@ class Simulator:
 
         return step
 
-    def _first_divergent(self, chunk: np.ndarray):
-        """(row, reason) of the first sample that is non-finite or out of bounds, else (None, '')."""
+    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
+        """(row, reason) of the first sample that is non-finite or out of bounds, else (None, '').
+
+        ``previous_pitch`` (the pitch of the sample before the chunk) lets a crossing of
+        theta = +-90 deg between two samples be seen as a sign change of cos theta.
+        """
         names = state_names(self.system)
         sanity = self.sim.sanity
         x = chunk[:, :-1]
@@ -285,7 +378,10 @@ class Simulator:
         far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, 6:12]) > sanity.max_speed
         params = np.abs(x[:, 12:12 + self.system.n_theta]) > sanity.max_parameter
-        pitch = np.abs(np.cos(x[:, 4])) < np.cos(PITCH_LIMIT)
+        with _fpe_quiet():
+            cos_pitch = np.cos(x[:, 4])
+            before = np.r_[np.cos(previous_pitch) if previous_pitch is not None else cos_pitch[0], cos_pitch[:-1]]
+            pitch = (np.abs(cos_pitch) < np.cos(PITCH_LIMIT)) | (before * cos_pitch < 0)
         rows = np.flatnonzero(bad.any(1) | far | speed.any(1) | params.any(1) | pitch)
         if rows.size == 0:
             return None, ""
@@ -297,8 +393,8 @@ class Simulator:
             return r, (f"the position is {distance[r]:.4g} m from the reference point eta_o, beyond "
                        f"simulation.sanity.max_position_error = {sanity.max_position_error:g} m")
         if pitch[r]:
-            return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached the Euler-angle singularity "
-                       "(|cos theta| < 1e-3), where J2(eta) is singular")
+            return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached or crossed the Euler-angle singularity "
+                       "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
         if speed[r].any():
             j = int(np.flatnonzero(speed[r])[0])
             return r, (f"{names[6 + j]} = {x[r, 6 + j]:.4g} exceeds simulation.sanity.max_speed = "

@@ -57,7 +57,7 @@ def test_rollout_in_c_matches_python_rk4_over_the_same_functions(cube):
     """One call into C (all steps of a chunk) against a Python RK4 loop over closed_loop."""
     system, simulator = cube
     h, steps = system.config.simulation.step, simulator.steps_per_sample
-    chunk = np.array(simulator.library["rollout_chunk"](np.r_[system.x0, 0.0], h)).T
+    chunk = np.array(simulator.library["rollout_chunk"](np.r_[system.x0, 0.0], h)[0]).T
     f = system.closed_loop
     x, t = system.x0.copy(), 0.0
     for sample in range(30):
@@ -273,3 +273,57 @@ def test_lyapunov_terms_add_up_and_match_their_definitions(cube):
         assert float(terms["V_parameter"]) == pytest.approx(0.5 * dtheta @ np.linalg.solve(system.gains.Ld, dtheta), rel=1e-12)
         V = float(system.lyapunov(t, x)[0])
         assert V == pytest.approx(sum(float(v) for v in terms.values()), rel=1e-12)
+
+
+def test_step_watch_codes_against_hand_evaluated_states():
+    """The in-loop checks: cause codes for states built to fail each one."""
+    from regiontrack.simulation import step_watch
+
+    watch = step_watch(14, max_speed=2.0)
+    x = np.zeros(14)
+
+    def cause(**changes):
+        nxt = x.copy()
+        for index, value in changes.items():
+            nxt[int(index[1:])] = value
+        return int(watch(x, nxt))
+
+    assert cause() == 0
+    assert cause(i3=np.nan) == 1 and cause(i13=np.inf) == 1 and cause(i0=-np.inf) == 1
+    assert cause(i4=np.pi / 2 - 1e-4) == 2          # |cos| < 1e-3
+    assert cause(i4=2.0) == 2                       # crossed within the step: cos changed sign
+    assert cause(i4=1.5) == 0                       # |cos 1.5| = 0.07: fine
+    assert cause(i7=-2.5) == 3 and cause(i11=2.0) == 0
+    assert cause(i4=np.nan, i7=5.0) == 1            # non-finite is named first
+
+
+def test_a_pitch_crossing_90_deg_between_samples_stops_the_run_with_its_time(cache_dir):
+    """Pitch 1.55 rad, pitch rate 10 rad/s: theta passes pi/2 within the first 10 ms sample.
+    Checked only at the samples, the run went on to t = 0.31 s and blamed a NaN in x."""
+    cfg = config_dict("cube", duration=2.0)
+    cfg["initial_state"]["eta"][4] = 1.55
+    cfg["initial_state"]["v"] = [0, 0, 0, 0, 10, 0]
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    assert results.status == "diverged"
+    assert "Euler-angle singularity" in results.message and "between saved samples" in results.message
+    # (pi/2 - 1.55) / 10 rad/s = 2.1 ms, plus a step: the stop time is the step's
+    t_stop = float(results.message.split("at t = ")[1].split(" s")[0])
+    assert 0.002 <= t_stop <= 0.004
+    assert len(results.t) == 1 and np.all(np.isfinite(results.x))
+
+
+def test_watching_the_steps_leaves_the_trajectory_bit_identical(cube, cache_dir):
+    """The watched rollout's state rows equal a compiled plain fold of the same step, bit for bit."""
+    from regiontrack.codegen import compile_functions
+    from regiontrack.simulation import rollout_function
+
+    system, simulator = cube
+    h = system.config.simulation.step
+    step = rk4_step(system.closed_loop, system.nx)
+    plain = compile_functions([step, rollout_function(step, simulator.steps_per_sample, 20, "plain")],
+                              "rt_plain_rollout", cache_dir=cache_dir)["plain"]
+    xt0 = np.r_[system.x0, 0.0]
+    expected = np.array(plain(xt0, h))
+    XT, watch = simulator.library["rollout_chunk"](xt0, h)
+    assert np.array(XT)[:, :20].tobytes() == expected.tobytes()
+    assert np.all(np.array(watch)[1] == 0)
