@@ -144,9 +144,18 @@ def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir
 
     cfg = config_dict("paper_pipe", chunk=1.0)
     path, out = _write(tmp_path, cfg), tmp_path / "intr"
+    # compile first, so that the signal lands in the integration, not in a compile slowed by a busy machine
+    from regiontrack.simulation import Simulator
+
+    Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).compile()
     proc = subprocess.Popen([sys.executable, "-m", "regiontrack", "run", str(path), "--out", str(out),
                              "--no-plots", "--quiet"], stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)   # imports + build + compile take ~2 s; the 65 s of stiff integration ~8 s more
+    # imports + build take ~2 s (more on a busy machine); the 65 s of stiff integration ~8 s more.
+    # The resolved config is written just before the integration starts.
+    deadline = time.monotonic() + 60
+    while not any(out.rglob("config.resolved.yaml")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.1)
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130, err
