@@ -8,8 +8,11 @@
 #    roll/pitch righting moment is ~1.3 N m instead of 61 N m: the attitude box must be held
 #    by the controller, not by gravity. Kv is scaled down accordingly.
 #  - the position box is 0.2 m (the vehicle is 0.46 x 0.58 x 0.38 m; ODIN is a 0.63 m sphere).
-#  - the reference speed far from the box is smaller (potential_limit), so that the approach
-#    stays within what 8 x T200 can push against the quadratic drag (X_u|u| = 141 N s^2/m^2).
+#  - the position box is stiffer at its boundary (kp 100, quadratic layer potential_limit
+#    0.0012 m^2 of f) and the far-field reference speed a little smaller (kp * limit = 0.12
+#    instead of 0.25), so the approach stays within what 8 x T200 can push against the
+#    quadratic drag (X_u|u| = 141 N s^2/m^2). With kp 20 (cube.yaml's) the 50 %-off damping
+#    estimates hold the vehicle 1-2 mm outside the moving box for 30-50 s.
 #  - Ld per parameter, matched to each parameter's scale (V is 0.0134 m^3; its regressor
 #    column is rho g ~ 1e4 N/m^3).
 name: bluerov2_cube
@@ -27,7 +30,7 @@ adaptation:
   initial_estimate: 0.5    # theta_hat(0) = 0.5 theta_d, as in configs/cube.yaml [assumed]
 
 controller:
-  Kv: [60, 60, 60, 4, 4, 4]
+  Kv: [100, 100, 100, 6, 6, 6]   # cube.yaml: [500, 500, 500, 20, 20, 20] for ODIN (M 7-10x larger)
   alpha: 1
 
 reference:
@@ -38,8 +41,8 @@ regions:
   - type: box
     coordinates: [x, y, z]
     half_widths: [0.2, 0.2, 0.2]   # m
-    kp: 20
-    potential_limit: 0.006         # m^2 of f
+    kp: 100
+    potential_limit: 0.0012        # m^2 of f: linear beyond |d| = 0.203 m
   - type: box
     coordinates: [phi, theta, psi]
     half_widths: [0.05, 0.05, 0.05]   # rad (paper)
@@ -62,3 +65,12 @@ metrics:
 plots:
   instants: [0, 5, 35, 65]
   error_window: 20
+
+plant:
+  # the preset's 8 T200 (von Benzon geometry, +50 N / -40 N at 16 V), allocated by bounded
+  # least squares (regiontrack/thrusters.py); the controller itself commands tau.
+  # The preset's uncompensated 2 N ESC dead band is off here: with `dead_band: 2.0` the
+  # 0.98 N net weight (0.25 N per vertical thruster) and the sub-newton attitude moments
+  # cannot be produced, and x and theta never settle within 1 mm / 1 mrad (measured).
+  thrusters:
+    allocation: saturation_aware

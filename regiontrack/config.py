@@ -640,13 +640,22 @@ class CurrentConfig(_Strict):
 
 
 class ThrusterConfig(_Strict):
-    """Thrusters (default: ODIN's 8, odin.md 4.1): allocation by pseudo-inverse, saturation, lag."""
+    """Thrusters (default: ODIN's 8, odin.md 4.1, or the vehicle preset's): allocation, asymmetric
+    saturation, dead band, lag (see :mod:`regiontrack.thrusters`)."""
 
     #: m; places the default ODIN layout (used when positions/directions are not given)
     lever_arm: PositiveFloat = 0.40
     positions: list[list[FiniteFloat]] | None = None    # n x 3, body frame (m)
     directions: list[list[FiniteFloat]] | None = None   # n x 3, thrust directions
-    limit: Union[PositiveFloat, list[PositiveFloat]] = 60.0   # N per thruster (odin.md placeholder)
+    limit: Union[PositiveFloat, list[PositiveFloat]] = 60.0   # N per thruster, forward (odin.md placeholder)
+    #: N per thruster in reverse (magnitude); none: the same as limit
+    reverse_limit: Union[PositiveFloat, list[PositiveFloat], None] = None
+    #: N: commands with |f| <= dead_band produce no thrust (f - clip(f, -db, db)); none: no dead band
+    dead_band: Union[PositiveFloat, list[PositiveFloat], None] = None
+    #: pseudo_inverse: B^+ tau then clip; saturation_aware: bounded least squares by a fixed
+    #: number of projected-gradient steps (B^+ tau unchanged when it is within the limits)
+    allocation: Literal["pseudo_inverse", "saturation_aware"] = "pseudo_inverse"
+    iterations: Annotated[int, Field(ge=1, le=1000)] = 20   # saturation_aware steps
     time_constant: PositiveFloat | None = None          # s, first-order lag; none: instantaneous
 
     @model_validator(mode="after")
@@ -661,8 +670,16 @@ class ThrusterConfig(_Strict):
             n = len(self.positions)
         else:
             n = 8
-        if isinstance(self.limit, list) and len(self.limit) not in (1, n):
-            raise ValueError(f"limit: needs {n} entries (one per thruster) or one number")
+        for key in ("limit", "reverse_limit", "dead_band"):
+            value = getattr(self, key)
+            if isinstance(value, list) and len(value) not in (1, n):
+                raise ValueError(f"{key}: needs {n} entries (one per thruster) or one number")
+        if self.dead_band is not None:
+            lo = np.broadcast_to(np.asarray(self.reverse_limit if self.reverse_limit is not None else self.limit,
+                                            dtype=float), (n,))
+            if np.any(np.broadcast_to(np.asarray(self.dead_band, dtype=float), (n,)) >= np.minimum(
+                    np.broadcast_to(np.asarray(self.limit, dtype=float), (n,)), lo)):
+                raise ValueError("dead_band: must be smaller than the thrust limits")
         return self
 
 
@@ -670,10 +687,11 @@ class PlantConfig(_Strict):
     """Plant realism beyond the paper; everything is off by default (the paper's plant)."""
 
     #: added mass M_A (diagonal; kg, kg m^2), split out of vehicle mass only when a current is
-    #: present: sphere 1/2 rho V = 65.46 kg per translational axis, 0 rotational (odin.md 4.1)
+    #: present. Default: the vehicle's own (vehicle.structure.added_mass) for the general form;
+    #: for the lumped ODIN form the sphere's 1/2 rho V = 65.46 kg per translational axis, 0
+    #: rotational (odin.md 4.1)
     added_mass: Annotated[list[Annotated[float, Field(ge=0, allow_inf_nan=False)]],
-                          _entries(6, "surge, sway, heave, roll, pitch, yaw")] = Field(
-        default_factory=lambda: [65.46, 65.46, 65.46, 0.0, 0.0, 0.0])
+                          _entries(6, "surge, sway, heave, roll, pitch, yaw")] | None = None
     current: CurrentConfig | None = None
     thrusters: ThrusterConfig | None = None
 

@@ -90,12 +90,23 @@ def _integral(t, y):
 
 
 def thruster_limits(config: Config) -> np.ndarray | None:
-    """Per-thruster limits (N) of ``plant.thrusters``, or None without thrusters."""
+    """Per-thruster forward limits (N) of ``plant.thrusters``, or None without thrusters."""
+    bounds = thruster_bounds(config)
+    return None if bounds is None else bounds[1]
+
+
+def thruster_bounds(config: Config) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-thruster (lower, upper) thrust bounds (N): (-reverse_limit, limit); None without thrusters."""
     tc = config.plant.thrusters
     if tc is None:
         return None
     n = 8 if tc.positions is None else len(tc.positions)
-    return np.broadcast_to(np.atleast_1d(np.asarray(tc.limit, dtype=float)), (n,)).copy()
+
+    def per(value):
+        return np.broadcast_to(np.atleast_1d(np.asarray(value, dtype=float)), (n,)).copy()
+
+    upper = per(tc.limit)
+    return -(per(tc.reverse_limit) if tc.reverse_limit is not None else upper), upper
 
 
 def energy_metrics(config: Config, results: Results, t_from: float = 0.0, tolerance: float = 0.01) -> dict:
@@ -124,12 +135,16 @@ def energy_metrics(config: Config, results: Results, t_from: float = 0.0, tolera
     metrics = {"t_from": float(t_from), "duration_s": float(tk[-1] - tk[0]) if tk.size else 0.0,
                "energy_tau2": integral(np.sum(tau**2, axis=1)),
                "peak_tau": float(np.abs(tau[keep]).max()) if tk.size else 0.0}
-    limits = thruster_limits(config)
+    bounds = thruster_bounds(config)
     if "thrust" in out and out["thrust"].shape[1]:
         f = out["thrust"]
         metrics["energy_thrust15"] = integral(np.sum(np.abs(f) ** 1.5, axis=1))
         metrics["peak_thrust"] = float(np.abs(f[keep]).max())
-        saturated = np.any(np.abs(out["thrust_demand"]) > limits, axis=1).astype(float)
+        if tk.size:   # per thruster: the extremes reached, against the limits
+            metrics["thrust_per_thruster"] = {"max_N": f[keep].max(axis=0).tolist(), "limit_N": bounds[1].tolist(),
+                                              "min_N": f[keep].min(axis=0).tolist(), "reverse_N": bounds[0].tolist()}
+        demand = out["thrust_demand"]
+        saturated = np.any((demand > bounds[1]) | (demand < bounds[0]), axis=1).astype(float)
         metrics["saturated_fraction"] = integral(saturated) / max(metrics["duration_s"], 1e-300)
     else:
         metrics.update(energy_thrust15=float("nan"), peak_thrust=float("nan"), saturated_fraction=float("nan"))

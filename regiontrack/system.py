@@ -29,6 +29,10 @@ from .thrusters import ThrusterModel, allocation_matrix, odin_layout
 
 __all__ = ["System", "build", "make_region"]
 
+#: plant.added_mass of the lumped (ODIN) vehicle when the config leaves it out: the 0.63 m
+#: sphere's 1/2 rho V per translational axis, 0 rotational (odin.md 4.1)
+ODIN_ADDED_MASS = [65.46, 65.46, 65.46, 0.0, 0.0, 0.0]
+
 
 def make_region(cfg) -> rg.Region:
     """A :class:`regiontrack.regions.Region` from its validated config entry."""
@@ -357,11 +361,13 @@ def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_comman
         else:
             positions, directions = np.array(tc.positions), np.array(tc.directions)
         try:
-            thrusters = ThrusterModel(allocation_matrix(positions, directions), tc.limit, tc.time_constant)
+            thrusters = ThrusterModel(allocation_matrix(positions, directions), tc.limit, tc.time_constant,
+                                      reverse_limit=tc.reverse_limit, dead_band=tc.dead_band,
+                                      allocation=tc.allocation, iterations=tc.iterations)
         except ValueError as exc:
             raise ConfigError([("plant.thrusters", str(exc))]) from None
         demand = thrusters.allocate(tau_command)
-        command = thrusters.saturate(demand)
+        command = thrusters.produced(thrusters.command(tau_command, demand))
         if thrusters.time_constant:
             thrust = ca.SX.sym("thrust", thrusters.n)
             out["extra"], out["extra_dot"] = thrust, thrusters.lag_rate(thrust, command)
@@ -379,12 +385,13 @@ def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_comman
             gm = GaussMarkov(np.broadcast_to(np.asarray(g.sigma, dtype=float), (3,)).tolist(),
                              g.time_constant, g.seed, g.sample_time)
         model_c = CurrentModel(cc.velocity, gm, cc.depth_factor, cfg.simulation.duration)
-        added_mass = pc.added_mass
+        added_mass = pc.added_mass if pc.added_mass is not None else ODIN_ADDED_MASS
         if model.general_inertia:   # the vehicle's own M_A (structure.added_mass)
-            if "added_mass" in pc.model_fields_set:
-                raise ConfigError([("plant.added_mass", "the vehicle's general structure has its own added mass "
+            own = np.array(ca.evalf(ca.diag(model.added_mass_matrix(p_true)))).ravel().tolist()
+            if pc.added_mass is not None and not np.allclose(pc.added_mass, own, rtol=1e-12, atol=0):
+                raise ConfigError([("plant.added_mass", f"differs from the vehicle's own added mass {own} "
                                                         "(vehicle.structure.added_mass); leave plant.added_mass out")])
-            added_mass = np.array(ca.evalf(ca.diag(model.added_mass_matrix(p_true)))).ravel().tolist()
+            added_mass = own
         M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(added_mass)
         if np.any(M_RB <= 0):
             raise ConfigError([("plant.added_mass", f"exceeds the vehicle's mass matrix: M - M_A = {list(M_RB)} "

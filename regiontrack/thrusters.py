@@ -1,4 +1,5 @@
-"""Thrusters: layout, allocation by pseudo-inverse, per-thruster saturation, first-order lag.
+"""Thrusters: layout, allocation (pseudo-inverse or saturation-aware), per-thruster asymmetric
+saturation, dead band, first-order lag.
 
 A thruster j at position r_j (body frame, m) pushing along the unit vector d_j
 contributes the column [d_j; r_j x d_j] of the 6 x n allocation matrix B_t, and
@@ -18,6 +19,32 @@ reproduced exactly: B_t B_t^+ tau = tau since B_t has full row rank.  With a
 lag, f is part of the state (appended after theta_hat); it starts at 0 and
 stays within the limits because the lag is a convex combination of f and a
 clipped command.
+
+Limits may be asymmetric per thruster, -reverse_limit_j <= f_j <= limit_j (a T200 at
+16 V pushes about +50 N forward and -40 N in reverse).  A dead band delta_j models the
+ESC's zero-thrust band around the neutral command: the thruster produces
+f - clip(f, -delta, delta) (nothing for |f| <= delta, continuous outside).
+
+Saturation-aware allocation (``allocation: saturation_aware``) solves the box-bounded
+weighted least-squares problem
+
+    min_f  1/2 (B_t f - tau)' (B_t B_t')^-1 (B_t f - tau)   s.t.  lower <= f <= upper
+
+by a fixed number K of projected-gradient steps, so that it is a CasADi expression
+(a solver call such as scipy's lsq_linear cannot run inside the compiled loop).  In
+the metric (B_t B_t')^-1 the Hessian B_t^+ B_t is an orthogonal projector: its
+largest eigenvalue is 1, the step 1/L = 1 is exact, and a step is
+
+    f_{k+1} = clip(f_k + B_t^+ (tau - B_t f_k)),   f_0 = B_t^+ tau,
+
+i.e. alternating projections onto {B_t f = tau} and the box.  The first step is
+today's pseudo-inverse + clip; every further step can only lower the objective (a
+projected-gradient step with step 1/L is monotone), and the null space of B_t is used
+to pull saturated thrusters back while others take over.  When B_t^+ tau is within
+the bounds it is returned unchanged (bit for bit the pseudo-inverse).  With K = 20, on
+random saturating demands for the BlueROV2 Heavy layout, the objective is within 1e-4 of
+scipy's ``lsq_linear`` optimum, measured as a fraction of what it gains over
+pseudo-inverse + clip (median 1e-13; tests/test_allocation.py).
 """
 
 from __future__ import annotations
@@ -65,14 +92,26 @@ class ThrusterModel:
     B : (6, n) array
         Allocation matrix; must have rank 6 (every generalised force reachable).
     limit : float or n floats
-        |f_j| <= limit_j (N).
+        f_j <= limit_j (N), and f_j >= -limit_j unless ``reverse_limit`` is given.
     time_constant : float, optional
         First-order lag (s); none: the thrust follows the command instantly.
+    reverse_limit : float or n floats, optional
+        f_j >= -reverse_limit_j (N); default: ``limit`` (symmetric).
+    dead_band : float or n floats, optional
+        Thrust magnitude (N) of the ESC dead band; default none.
+    allocation : {"pseudo_inverse", "saturation_aware"}
+        B_t^+ tau then clip, or the bounded least squares of the module docstring.
+    iterations : int
+        Projected-gradient steps of ``saturation_aware``.
     """
 
     B: np.ndarray
     limit: float | Sequence[float] = 60.0
     time_constant: float | None = None
+    reverse_limit: float | Sequence[float] | None = None
+    dead_band: float | Sequence[float] | None = None
+    allocation: str = "pseudo_inverse"
+    iterations: int = 20
     B_pinv: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
@@ -80,12 +119,30 @@ class ThrusterModel:
         if self.B.shape[0] != 6 or np.linalg.matrix_rank(self.B) < 6:
             raise ValueError(f"the allocation matrix must be 6 x n of rank 6 (got {self.B.shape}, rank "
                              f"{np.linalg.matrix_rank(self.B)}): some generalised forces are unreachable")
+        if self.allocation not in ("pseudo_inverse", "saturation_aware"):
+            raise ValueError(f"unknown allocation {self.allocation!r}")
         self.B_pinv = np.linalg.pinv(self.B)
-        self.limit = np.broadcast_to(np.asarray(self.limit, dtype=float), (self.n,)).copy()
+        self.limit = self._per_thruster(self.limit)
+        self.symmetric = self.reverse_limit is None
+        self.reverse_limit = self.limit.copy() if self.symmetric else self._per_thruster(self.reverse_limit)
+        self.dead_band = None if self.dead_band is None else self._per_thruster(self.dead_band)
+
+    def _per_thruster(self, value) -> np.ndarray:
+        return np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
 
     @property
     def n(self) -> int:
         return self.B.shape[1]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """-reverse_limit (N)."""
+        return -self.reverse_limit
+
+    @property
+    def upper(self) -> np.ndarray:
+        """limit (N)."""
+        return self.limit
 
     @property
     def n_states(self) -> int:
@@ -97,13 +154,38 @@ class ThrusterModel:
         return ca.DM(self.B_pinv) @ tau
 
     def saturate(self, f) -> ca.SX:
-        """clip(f, -limit, limit)."""
-        lim = ca.DM(self.limit)
-        return ca.fmin(ca.fmax(f, -lim), lim)
+        """clip(f, lower, upper)."""
+        if self.symmetric:
+            lim = ca.DM(self.limit)
+            return ca.fmin(ca.fmax(f, -lim), lim)
+        return ca.fmin(ca.fmax(f, ca.DM(self.lower)), ca.DM(self.upper))
 
-    def command(self, tau) -> ca.SX:
-        """The saturated thrust command for a generalised force command."""
-        return self.saturate(self.allocate(tau))
+    def allocate_within_bounds(self, tau, demand=None) -> ca.SX:
+        """Saturation-aware allocation: K projected-gradient steps on the bounded weighted least
+        squares of the module docstring; B_t^+ tau itself when that is within the bounds.
+        ``demand`` is B_t^+ tau if already built."""
+        B, B_pinv = ca.DM(self.B), ca.DM(self.B_pinv)
+        f0 = self.allocate(tau) if demand is None else demand
+        f = self.saturate(f0)
+        for _ in range(self.iterations - 1):
+            f = self.saturate(f + B_pinv @ (tau - B @ f))
+        inside = ca.logic_and(ca.mmin(f0 - ca.DM(self.lower)) >= 0, ca.mmin(ca.DM(self.upper) - f0) >= 0)
+        return ca.if_else(inside, f0, f)
+
+    def command(self, tau, demand=None) -> ca.SX:
+        """The thrust command (within the limits) for a generalised force command; ``demand``
+        is B_t^+ tau if already built (shared, not rebuilt)."""
+        demand = self.allocate(tau) if demand is None else demand
+        if self.allocation == "saturation_aware":
+            return self.allocate_within_bounds(tau, demand)
+        return self.saturate(demand)
+
+    def produced(self, f_command) -> ca.SX:
+        """What the thrusters make of a command: the dead band removed (f - clip(f, -delta, delta))."""
+        if self.dead_band is None:
+            return f_command
+        delta = ca.DM(self.dead_band)
+        return f_command - ca.fmin(ca.fmax(f_command, -delta), delta)
 
     def force(self, f) -> ca.SX:
         """tau = B_t f."""

@@ -58,13 +58,15 @@ class Preset:
         meaning = entry.get("meaning") or f"{self.sources.get(entry['source'], entry['source'])}, {entry['table']}"
         return entry["unit"], meaning
 
-    def thruster_settings(self) -> dict:
-        """The preset's thrusters as ``plant.thrusters`` keys (positions, directions, limits, dead band)."""
+    def thruster_settings(self, dead_band: bool = False) -> dict:
+        """The preset's thrusters as ``plant.thrusters`` keys: positions, directions, limits and,
+        with ``dead_band``, its dead band (an uncompensated ESC dead band is opt-in: set
+        ``plant.thrusters.dead_band``)."""
         if self.thrusters is None:
             return {}
         positions, directions = thruster_layout(self.thrusters["groups"])
         out = {"positions": positions.tolist(), "directions": directions.tolist()}
-        for key in ("limit", "reverse_limit", "dead_band"):
+        for key in ("limit", "reverse_limit") + (("dead_band",) if dead_band else ()):
             if key in self.thrusters:
                 out[key] = float(self.thrusters[key]["value"])
         return out
