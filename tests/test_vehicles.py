@@ -307,3 +307,13 @@ def test_odin_is_the_general_structure_with_no_offsets_bit_for_bit():
                for c in (lumped, general)]
     assert rt.build(general).model.general_inertia
     assert sources[0] == sources[1]
+
+
+def test_embedded_export_documents_the_preset_parameters(tmp_path):
+    """The export's parameter macros carry the preset's units and meanings (no build here)."""
+    from regiontrack.embedded import export_controller
+
+    export_controller(bluerov2(), tmp_path / "exp", precision="float", measure=False)
+    header = (tmp_path / "exp" / "src" / "regiontrack_controller.h").read_text()
+    assert "RT_THETA_X_uu 16   /**< X_uu [N s^2/m^2]: quadratic damping, surge (-X_u|u|) */" in header
+    assert "RT_THETA_V 22   /**< V [m^3]: displaced volume */" in header
