@@ -696,6 +696,76 @@ class PlantConfig(_Strict):
     thrusters: ThrusterConfig | None = None
 
 
+class FleetVehicleConfig(_Strict):
+    """One vehicle of ``fleet.vehicles``: its own start and parameter values (docs/fleet.md)."""
+
+    name: str | None = None
+    eta: list[Expression] | None = None   # eta(0) (6 entries); default: from fleet.initial.layout
+    v: Annotated[list[FiniteFloat], _entries(6, "u, v, w, p, q, r")] | None = None
+    parameters: dict[str, FiniteFloat] = Field(default_factory=dict)   # overrides vehicle.parameters
+    hull_radius: PositiveFloat | None = None   # m; default vehicle.hull_radius
+
+    @field_validator("eta")
+    @classmethod
+    def _eta(cls, value):
+        return value if value is None else InitialStateConfig._eta(value)
+
+
+class FleetInitialConfig(_Strict):
+    """Start positions of the group; orientations and v(0) come from ``initial_state``."""
+
+    layout: Literal["grid", "random", "list"] = "grid"
+    center: Annotated[list[FiniteFloat], _entries(3, "x, y, z")] | None = None   # default initial_state.eta[:3]
+    spacing: PositiveFloat | None = None     # grid: m between neighbours (default 1.5 min_distance)
+    extent: PositiveFloat | None = None      # random: half-width of the cube (default spacing * N^(1/3))
+    seed: Annotated[int, Field(ge=0)] = 0    # random
+    positions: list[Annotated[list[FiniteFloat], _entries(3, "x, y, z")]] | None = None   # list
+
+
+class FleetConfig(_Strict):
+    """A group of vehicles in the common region with a pair potential (docs/fleet.md).
+
+    Give ``count`` (identical vehicles), or ``vehicles`` (one entry each), or both with
+    matching lengths.
+    """
+
+    count: Annotated[int, Field(ge=1)] | None = None
+    min_distance: PositiveFloat                   # r (m): Q_ij > 0 when |p_i - p_j| < r
+    neighbour_radius: PositiveFloat | None = None  # r_N (m) >= r; default r
+    pair_gain: PositiveFloat                      # k of Q_ij = k/2 max(0, r^2 - |p_i - p_j|^2)^2
+    gamma: PositiveFloat | None = None            # pair gain in v_r (eq. G4); default controller.alpha
+    neighbours: Union[Literal["all"], Annotated[int, Field(ge=1)]] = "all"   # or k nearest at t = 0
+    initial: FleetInitialConfig = Field(default_factory=FleetInitialConfig)
+    vehicles: list[FleetVehicleConfig] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        problems = []
+        if self.count is None and self.vehicles is None:
+            problems.append("give count or a list of vehicles")
+        if self.count is not None and self.vehicles is not None and len(self.vehicles) != self.count:
+            problems.append(f"count = {self.count} but {len(self.vehicles)} vehicles are listed")
+        if self.neighbour_radius is not None and self.neighbour_radius < self.min_distance:
+            problems.append(f"neighbour_radius ({self.neighbour_radius}) must be >= min_distance "
+                            f"({self.min_distance}): a cut-off inside r would make Q_ij jump")
+        n = self.size
+        pos = self.initial.positions
+        if self.initial.layout == "list":
+            given = [v.eta is not None for v in self.vehicles or []]
+            if pos is None and not (given and all(given)):
+                problems.append("initial.layout list needs initial.positions or an eta for every vehicle")
+            elif pos is not None and len(pos) != n:
+                problems.append(f"initial.positions has {len(pos)} entries for {n} vehicles")
+        if problems:
+            raise ValueError(" | ".join(problems))
+        return self
+
+    @property
+    def size(self) -> int:
+        """N, the number of vehicles."""
+        return self.count if self.count is not None else len(self.vehicles or [])
+
+
 class Config(_Strict):
     """A whole experiment."""
 
@@ -712,6 +782,7 @@ class Config(_Strict):
     pipe: PipeConfig | None = None
     plots: PlotConfig = Field(default_factory=PlotConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
+    fleet: FleetConfig | None = None   # a group of vehicles (regiontrack.fleet)
 
     @model_validator(mode="before")
     @classmethod

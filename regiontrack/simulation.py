@@ -206,7 +206,8 @@ class Simulator:
     def functions(self) -> list[ca.Function]:
         """The functions compiled for this run."""
         system = self.system
-        outputs = output_function(system)
+        # a system may define its own outputs (e.g. regiontrack.fleet's group)
+        outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
         funcs = [system.controller, system.dynamics, system.closed_loop, system.lyapunov,
