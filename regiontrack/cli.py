@@ -66,6 +66,10 @@ def _report_config_error(exc: ConfigError, path: str | None) -> int:
 
 
 def _summary(metrics: dict) -> str:
+    if "fleet" in metrics:
+        from .fleet.metrics import fleet_summary
+
+        return fleet_summary(metrics)
     lines = [f"status: {metrics['status']}  simulated {metrics['simulated_s']:.3g} s"]
     tol = metrics["entry_tolerance"]
     for label, m in metrics["region_functions"].items():
@@ -99,6 +103,12 @@ def main(argv: list[str] | None = None) -> int:
             from .system import build
 
             build(config)  # the checks that need the expressions (linearity, region interior)
+            if config.fleet is not None:
+                from .fleet import build_fleet, packing_warnings
+
+                build_fleet(config)
+                for warning in packing_warnings(config):
+                    print(f"warning: {warning}", file=sys.stderr)
             print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
                   f"integrator {config.simulation.integrator})")
             return 0

@@ -61,6 +61,10 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     figures, so an interrupted or failed plot loses nothing.
     """
     config = load_config(config)
+    if config.fleet is not None:   # a group of vehicles: regiontrack.fleet
+        from .fleet.experiment import run_fleet_experiment
+
+        return run_fleet_experiment(config, out_dir, plots=plots, pdf=pdf, cache_dir=cache_dir, progress=progress)
     system = build(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

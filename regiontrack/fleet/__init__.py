@@ -5,7 +5,8 @@
 """
 
 from .law import FleetVehicle, GroupLaw, PairTerm, build_group_law, group_lyapunov, pair_potential
+from .packing import packing_warnings, region_capacity
 from .system import FleetSystem, build_fleet, check_fleet_config
 
 __all__ = ["FleetVehicle", "GroupLaw", "PairTerm", "build_group_law", "group_lyapunov", "pair_potential",
-           "FleetSystem", "build_fleet", "check_fleet_config"]
+           "FleetSystem", "build_fleet", "check_fleet_config", "packing_warnings", "region_capacity"]

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics import PITCH_LIMIT
-from ..simulation import Results, Simulator, _fpe_quiet
+from ..results import Results
+from ..simulation import Simulator, _fpe_quiet
 from .system import FleetSystem
 
 __all__ = ["FleetResults", "FleetSimulator", "PER_VEHICLE_OUTPUTS"]
