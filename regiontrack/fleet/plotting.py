@@ -122,16 +122,20 @@ def plot_fleet_pipe(config: Config, results: FleetResults):
     fig = plot_pipe(config, results.vehicle(0))
     ax3d, ax2 = fig.axes[0], fig.axes[1]
     colors = _colors(results.count)
+    ax3d.lines[0].set_label(results.vehicle_names[0])
+    ax2.lines[0].set_label(results.vehicle_names[0])
     worst = np.inf
     for i in range(results.count):
         eta = results.eta[:, i]
         clearance = pipe_clearance(config, eta) + config.vehicle.hull_radius - results.hull_radii[i]
         worst = min(worst, float(clearance.min()))
         if i:
-            ax3d.plot(*eta[:, :3].T, color=colors[i], lw=1.0)
+            ax3d.plot(*eta[:, :3].T, color=colors[i], lw=1.0, label=results.vehicle_names[i])
             for k in _instant_indices(config, results.t):
                 _sphere_wire(ax3d, eta[k, :3], results.hull_radii[i], color=colors[i], lw=0.3, alpha=0.5)
-        ax2.plot(results.t, clearance, color=colors[i], lw=1, label=results.vehicle_names[i])
+            ax2.plot(results.t, clearance, color=colors[i], lw=1, label=results.vehicle_names[i])
+    ax3d.legend(fontsize=7, ncol=2)
+    ax3d.set_title(f"pipe, region and {results.count} vehicles")
     ax2.legend(fontsize=7)
     ax2.set_title(f"minimum clearance over the group {worst:.3f} m")
     return fig
