@@ -85,10 +85,14 @@ def _summary(metrics: dict) -> str:
     if "pipe_clearance" in metrics:
         c = metrics["pipe_clearance"]
         lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.2f} s")
-    w = metrics["wall_time_s"]
-    lines.append(f"  wall time: build {w.get('build', 0):.2f} s, compile {w.get('compile', 0):.2f} s "
-                 f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")
+    lines.append(wall_time_line(metrics["wall_time_s"]))
     return "\n".join(lines)
+
+
+def wall_time_line(w: dict) -> str:
+    """The summary's line of build, compile and simulate times."""
+    return (f"  wall time: build {w.get('build', 0):.2f} s, compile {w.get('compile', 0):.2f} s "
+            f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")
 
 
 def main(argv: list[str] | None = None) -> int:

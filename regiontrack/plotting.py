@@ -259,11 +259,18 @@ def save_figures(config: Config, results: Results, theta_true: np.ndarray, out_d
         figures["pipe"] = plot_pipe(config, results)
     written = []
     for name, fig in figures.items():
-        for ext in ("png", "pdf") if pdf else ("png",):
-            path = out_dir / f"{name}.{ext}"
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            fig.savefig(tmp, dpi=110, format=ext)
-            os.replace(tmp, path)
-            written.append(path)
-        plt.close(fig)
+        written += write_figure(fig, out_dir, name, pdf)
+    return written
+
+
+def write_figure(fig, out_dir: Path, name: str, pdf: bool = False) -> list[Path]:
+    """Save ``fig`` as ``out_dir/name.png`` (and ``.pdf``) atomically, close it; the files written."""
+    written = []
+    for ext in ("png", "pdf") if pdf else ("png",):
+        path = out_dir / f"{name}.{ext}"
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        fig.savefig(tmp, dpi=110, format=ext)
+        os.replace(tmp, path)
+        written.append(path)
+    plt.close(fig)
     return written

@@ -28,19 +28,9 @@ import regiontrack as rt
 from regiontrack.fleet import build_fleet, packing_warnings
 
 from conftest import lyapunov_derivative, minimal_config
+from test_controller import ORIENTATION_BOX, S_FULL_T   # S_FULL_T: time-varying, non-diagonal, non-symmetric
 
 IDENTITY_RTOL = 1e-9
-ORIENTATION_BOX = {"type": "box", "coordinates": ["phi", "theta", "psi"],
-                   "half_widths": [0.05, 0.05, 0.05], "kp": [700, 700, 700]}
-S_FULL_T = [   # as test_controller.py: time-varying, non-diagonal, non-symmetric, nonsingular
-    ["1 + 0.05*t", "0.2*sin(0.1*t)", 0, 0, 0, 0],
-    [0, 1, 0.3, 0, 0, 0],
-    [0.1, 0, 1.2, 0, 0, 0],
-    [0, 0, 0, 1, "0.1*cos(0.2*t)", 0],
-    [0, 0, 0, 0, 1, 0],
-    [0, 0, 0, 0, 0, "1 + 0.02*t"],
-]
-
 CASES = {
     "shrinking_sphere": minimal_config(
         reference={"eta_o": ["5 - 0.1*t", -2, "3 + 0.1*sin(0.2*t)", 0, 0, 0],

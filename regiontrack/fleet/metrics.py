@@ -107,7 +107,7 @@ def fleet_summary(metrics: dict) -> str:
                      f"{' and '.join(p['pair'])}; hull collisions: {g['hull_collisions']['count_pairs']} pairs")
     ly = g["lyapunov"]
     lines.append(f"  V non-increasing: {ly['non_increasing']}  (V0 {ly['V0']:.4g}, final {ly['V_final']:.4g})")
-    w = metrics["wall_time_s"]
-    lines.append(f"  wall time: build {w.get('build', 0):.2f} s, compile {w.get('compile', 0):.2f} s "
-                 f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")
+    from ..cli import wall_time_line
+
+    lines.append(wall_time_line(metrics["wall_time_s"]))
     return "\n".join(lines)

@@ -4,7 +4,6 @@ and (with a ``pipe:`` block) the pipe with every vehicle's hull clearance."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -15,7 +14,8 @@ import numpy as np  # noqa: E402
 
 from ..config import Config  # noqa: E402
 from ..metrics import pipe_clearance  # noqa: E402
-from ..plotting import _draw_regions, _finish_3d, _instant_indices, _scaling_diagonal, _sphere_wire, plot_pipe  # noqa: E402
+from ..plotting import (  # noqa: E402
+    _draw_regions, _finish_3d, _instant_indices, _scaling_diagonal, _sphere_wire, plot_pipe, write_figure)
 from .simulation import FleetResults  # noqa: E402
 
 __all__ = ["FLEET_FIGURE_NAMES", "plot_fleet_paths", "plot_pair_distances", "plot_region_excursions",
@@ -155,12 +155,5 @@ def save_fleet_figures(config: Config, results: FleetResults, out_dir: str | Pat
         makers["fleet_pipe"] = plot_fleet_pipe
     written = []
     for name, make in makers.items():
-        fig = make(config, results)
-        for ext in ("png", "pdf") if pdf else ("png",):
-            path = out_dir / f"{name}.{ext}"
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-            fig.savefig(tmp, dpi=110, format=ext)
-            os.replace(tmp, path)
-            written.append(path)
-        plt.close(fig)
+        written += write_figure(make(config, results), out_dir, name, pdf)
     return written
