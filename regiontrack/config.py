@@ -700,10 +700,11 @@ class FleetVehicleConfig(_Strict):
     """One vehicle of ``fleet.vehicles``: its own start and parameter values (docs/fleet.md)."""
 
     name: str | None = None
+    preset: str | None = None             # this vehicle's model preset (default: the config's vehicle)
     eta: list[Expression] | None = None   # eta(0) (6 entries); default: from fleet.initial.layout
     v: Annotated[list[FiniteFloat], _entries(6, "u, v, w, p, q, r")] | None = None
-    parameters: dict[str, FiniteFloat] = Field(default_factory=dict)   # overrides vehicle.parameters
-    hull_radius: PositiveFloat | None = None   # m; default vehicle.hull_radius
+    parameters: dict[str, FiniteFloat] = Field(default_factory=dict)   # overrides vehicle.parameters (or the preset's)
+    hull_radius: PositiveFloat | None = None   # m; default vehicle.hull_radius (or the preset's)
 
     @field_validator("eta")
     @classmethod

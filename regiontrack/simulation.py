@@ -214,7 +214,8 @@ class Simulator:
                  ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
         if self.sim.integrator == "rk4":
             step = rk4_step(system.closed_loop, system.nx)
-            watch = step_watch(system.nx, self.sim.sanity.max_speed)
+            watch = (system.step_watch(self.sim.sanity.max_speed) if hasattr(system, "step_watch")   # e.g. a fleet
+                     else step_watch(system.nx, self.sim.sanity.max_speed))
             funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
                                              watch=watch)]
         else:

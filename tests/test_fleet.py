@@ -45,6 +45,13 @@ CASES = {
         fleet={"min_distance": 0.9, "pair_gain": 3, "gamma": 4.0,
                "vehicles": [{}, {"parameters": {"m_T": 180.0, "d_Lt": 50.0}, "hull_radius": 0.3},
                             {"parameters": {"xgW_minus_xbB": 0.4}}]}),
+    "bluerov2_presets": minimal_config(   # per-vehicle presets (the same adapted names in both)
+        vehicle={"preset": "bluerov2_heavy"},
+        reference={"eta_o": ["1 + 0.1*t", 0, "2 + 0.1*sin(0.2*t)", 0, 0, "0.05*t"],
+                   "scaling": ["1 + 0.05*t"] * 3 + [1, 1, 1]},
+        regions=[{"type": "ellipsoid", "semi_axes": [1.5, 1.0, 0.8], "kp": 30}, {**ORIENTATION_BOX, "kp": 20}],
+        fleet={"min_distance": 0.9, "pair_gain": 2,
+               "vehicles": [{}, {"preset": "bluerov2_heavy_wu2018", "parameters": {"m": 13.0}}, {"name": "third"}]}),
 }
 
 
@@ -94,7 +101,7 @@ def test_group_lyapunov_identity_holds_by_ad(name):
         residuals.append(abs(V_dot - bound) / abs(bound))
         assert V >= 0
     # states where the shrink work of (G8) is >= 1e-3 of V': the identity checks it to 1e-6
-    assert active >= 60 and shrinking >= {"shrinking_sphere": 20, "full_S_mixed_vehicles": 5}[name], (active, shrinking)
+    assert active >= 60 and shrinking >= {"shrinking_sphere": 20, "full_S_mixed_vehicles": 5, "bluerov2_presets": 5}[name], (active, shrinking)
     assert max(residuals) < IDENTITY_RTOL, max(residuals)
 
 
@@ -208,6 +215,23 @@ def test_unknown_vehicle_parameter_is_named():
     cfg = minimal_config(fleet={"min_distance": 1, "pair_gain": 1, "vehicles": [{}, {"parameters": {"mass": 3}}]})
     with pytest.raises(rt.ConfigError, match=r"fleet.vehicles\[1\].parameters"):
         build_fleet(cfg)
+    cfg["fleet"]["vehicles"][1] = {"preset": "bluerov2_heavy"}   # ODIN's adapted names are not BlueROV2's
+    with pytest.raises(rt.ConfigError, match=r"fleet.vehicles\[1\]"):
+        build_fleet(cfg)
+    cfg["fleet"]["vehicles"][1] = {"preset": "no_such_vehicle"}
+    with pytest.raises(rt.ConfigError, match=r"fleet.vehicles\[1\]"):
+        build_fleet(cfg)
+
+
+def test_the_models_are_each_vehicles_own():
+    """Per-vehicle presets and parameters reach the plants: M_i differs, theta_hat_i(0) scales with it."""
+    system = fleet("bluerov2_presets")
+    masses = [float(v.model.parameters["m"]) for v in system.vehicles]
+    assert masses[1] == 13.0 and masses[0] == masses[2] != 13.0
+    assert [v.name for v in system.vehicles] == ["vehicle 0", "vehicle 1", "third"]
+    est = system.vehicle_states(system.x0)[:, 12:]
+    names = system.parameter_names
+    assert est[1, names.index("m")] == pytest.approx(0.5 * 13.0)
 
 
 # ----------------------------------------------------------------------------- the runner
@@ -240,3 +264,21 @@ def test_fleet_config_runs_through_the_cli(tmp_path, cache_dir):
     assert set(metrics["vehicles"]) == {"vehicle 0", "vehicle 1"}
     for name in ("fleet_paths", "fleet_pairs", "fleet_region", "fleet_lyapunov"):
         assert (tmp_path / "out" / f"{name}.png").stat().st_size > 0
+
+
+def test_divergence_names_the_vehicle():
+    """The group's sanity checks look at every vehicle and say which one failed (no compile needed)."""
+    from regiontrack.fleet.simulation import FleetSimulator
+
+    system = fleet("shrinking_sphere")
+    sim = FleetSimulator(system, progress=False)
+    clean = np.r_[system.x0, 0.0]
+    assert sim._first_divergent(np.vstack([clean, clean])) == (None, "")
+    for column, value, words in ((2 * system.vehicle_nx + 7, np.nan, "vehicle 2: a state became non-finite"),
+                                 (system.vehicle_nx + 8, 1e9, "vehicle 1: a velocity exceeds"),
+                                 (system.vehicle_nx + 4, np.pi / 2, "vehicle 1: its pitch"),
+                                 (0, 1e6, "vehicle 0: it is")):
+        bad = clean.copy()
+        bad[column] = value
+        row, reason = sim._first_divergent(np.vstack([clean, bad]))
+        assert row == 1 and reason.startswith(words), reason

@@ -93,8 +93,22 @@ class FleetSimulator(Simulator):
                             hull_radii=np.array([v.hull_radius for v in system.vehicles]),
                             pairs=list(system.pairs.pairs))
 
-    def _first_divergent(self, chunk: np.ndarray):
-        """(row, reason) of the first sample where some vehicle is non-finite or out of bounds."""
+    def _first_failed_step(self, take: int):
+        """(row, reason) of the first sample after an RK4 step that failed the in-loop watch
+        (:meth:`FleetSystem.step_watch`), naming the vehicle, else (None, '')."""
+        watch = getattr(self, "_step_watch", None)
+        failed = np.flatnonzero(watch[:take, 1] > 0) if watch is not None else []
+        if len(failed) == 0:
+            return None, ""
+        t_bad, x = watch[failed[0], 0], watch[failed[0], 2:]
+        _, reason = self._first_divergent(np.r_[x, t_bad][None, :])
+        if not reason:   # a pitch that crossed +-90 deg within the step
+            reason = "a vehicle's pitch crossed the Euler-angle singularity theta = +-90 deg"
+        return int(failed[0]), f"at t = {t_bad:.6g} s (checked at the integration step ending there): {reason}"
+
+    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
+        """(row, reason) of the first sample where some vehicle is non-finite or out of bounds
+        (a pitch crossing between samples is caught by the in-loop watch with RK4)."""
         system = self.system
         sanity = self.sim.sanity
         x = chunk[:, :-1]

@@ -18,7 +18,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..config import Config, ConfigError, load_config
+from pydantic import ValidationError
+
+from ..config import Config, ConfigError, VehicleConfig, format_validation_error, load_config
 from ..controller import Gains
 from ..kinematics import pitch_singularity_margin
 from ..model import VehicleModel
@@ -109,6 +111,18 @@ class FleetSystem:
         values.update(self.lyapunov_expressions)
         return ca.Function("outputs", [t, x], list(values.values()), ["t", "x"], list(values))
 
+    def step_watch(self, max_speed: float) -> ca.Function:
+        """``watch(x, x_next) -> cause``: :func:`regiontrack.simulation.step_watch` for every vehicle;
+        the cause is the most serious one found (1 non-finite, 2 pitch singularity, 3 speed)."""
+        from ..simulation import step_watch
+
+        single = step_watch(self.vehicle_nx, max_speed)
+        x, x_next = ca.SX.sym("x", self.nx), ca.SX.sym("x_next", self.nx)
+        n = self.vehicle_nx
+        causes = [single(x[i * n:(i + 1) * n], x_next[i * n:(i + 1) * n]) for i in range(self.count)]
+        worst = ca.mmin(ca.vertcat(*[ca.if_else(c == 0, 4, c) for c in causes]))
+        return ca.Function("step_watch", [x, x_next], [ca.if_else(worst == 4, 0, worst)], ["x", "x_next"], ["cause"])
+
     def _state_symbol(self) -> ca.SX:
         law = self.law
         return ca.vertcat(*[ca.vertcat(e, v, th) for e, v, th in zip(law.eta, law.v, law.theta_hat)])
@@ -124,12 +138,25 @@ def check_fleet_config(cfg: Config) -> None:
         problems.append(("plant", "a fleet does not support plant.current or plant.thrusters yet"))
     if cfg.adaptation.leakage is not None or cfg.adaptation.projection is not None:
         problems.append(("adaptation", "a fleet uses the plain adaptive law (18): no leakage or projection"))
-    for i, vehicle in enumerate(cfg.fleet.vehicles or []):
-        unknown = sorted(set(vehicle.parameters) - set(cfg.vehicle.parameters))
-        if unknown:
-            problems.append((f"fleet.vehicles[{i}].parameters", f"{unknown} are not vehicle parameters"))
     if problems:
         raise ConfigError(problems)
+
+
+def _vehicle_config(cfg: Config, entry, i: int) -> VehicleConfig:
+    """Vehicle i's model: the config's ``vehicle`` (or the entry's preset) with the entry's parameters."""
+    base = cfg.vehicle.model_dump() if entry is None or entry.preset is None else {"preset": entry.preset}
+    try:
+        if entry is not None:
+            unknown = sorted(set(entry.parameters) - set(VehicleConfig.model_validate(base).parameters))
+            if unknown:
+                raise ConfigError([(f"fleet.vehicles[{i}].parameters", f"{unknown} are not vehicle parameters")])
+            base["parameters"] = {**base.get("parameters", {}), **entry.parameters}
+            if entry.hull_radius is not None:
+                base["hull_radius"] = entry.hull_radius
+        return VehicleConfig.model_validate(base)
+    except ValidationError as exc:
+        raise ConfigError([(f"fleet.vehicles[{i}].{path}" if path else f"fleet.vehicles[{i}]", reason)
+                           for path, reason in format_validation_error(exc)]) from None
 
 
 def _vehicles(cfg: Config) -> list[FleetVehicle]:
@@ -137,14 +164,10 @@ def _vehicles(cfg: Config) -> list[FleetVehicle]:
     entries = fleet.vehicles or [None] * fleet.size
     vehicles = []
     for i, entry in enumerate(entries):
-        parameters = dict(cfg.vehicle.parameters)
-        hull = cfg.vehicle.hull_radius
-        name = f"vehicle {i}"
-        if entry is not None:
-            parameters.update(entry.parameters)
-            hull = entry.hull_radius or hull
-            name = entry.name or name
-        model = VehicleModel(parameters, cfg.vehicle.structure.model_dump())
+        vc = _vehicle_config(cfg, entry, i)
+        hull = vc.hull_radius
+        name = entry.name if entry is not None and entry.name else f"vehicle {i}"
+        model = VehicleModel(vc.parameters, vc.structure.model_dump())
         try:
             split = split_parameters(model, cfg.adaptation.parameters)
         except ValueError as exc:
