@@ -115,7 +115,8 @@ def main(argv=None):
     base = next(r for r in rows if r["N"] == sizes[0])
     lines = [f"# Group closed loop: cost against N (`benchmarks/fleet.py{' --quick' if args.quick else ''}`)", "",
              f"configs/fleet_sphere.yaml with fleet.count = N; RK4 at h = 1 ms, {STEPS} steps per call into C, "
-             f"median of {repeats} calls, timed in turns across all rows; cold generate + compile (gcc -O3) of the RK4 step and rollout. "
+             f"median of {repeats} calls, timed in turns across all rows (the plain rollout, without the Simulator's "
+             f"in-loop sanity watch); cold generate + compile (gcc -O3) of the RK4 step and rollout. "
              f"Shared machine (2 cores, load average {os.getloadavg()[0]:.1f} at the end): a call that is preempted "
              f"takes 10x longer, so the median measures the scheduler as much as the code; the minimum over the "
              f"calls is the uncontended cost, and the ratios use it. "
