@@ -656,6 +656,12 @@ class ThrusterConfig(_Strict):
     #: number of projected-gradient steps (B^+ tau unchanged when it is within the limits)
     allocation: Literal["pseudo_inverse", "saturation_aware"] = "pseudo_inverse"
     iterations: Annotated[int, Field(ge=1, le=1000)] = 20   # saturation_aware steps
+    #: optional static map of the ESC command u in [-1, 1] to thrust: F(u) = sum_k c_k u^k,
+    #: coefficients of u^1, u^2, ... (N); the limits must lie within [F(-1), F(1)]
+    thrust_curve: list[FiniteFloat] | None = None
+    #: true: the command inverts the curve exactly; false: the linear guess u = f / F(+-1)
+    #: (the thrusters' nonlinearity is then an unmodelled disturbance)
+    curve_compensated: bool = True
     time_constant: PositiveFloat | None = None          # s, first-order lag; none: instantaneous
 
     @model_validator(mode="after")

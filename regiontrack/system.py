@@ -363,7 +363,8 @@ def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_comman
         try:
             thrusters = ThrusterModel(allocation_matrix(positions, directions), tc.limit, tc.time_constant,
                                       reverse_limit=tc.reverse_limit, dead_band=tc.dead_band,
-                                      allocation=tc.allocation, iterations=tc.iterations)
+                                      allocation=tc.allocation, iterations=tc.iterations,
+                                      thrust_curve=tc.thrust_curve, curve_compensated=tc.curve_compensated)
         except ValueError as exc:
             raise ConfigError([("plant.thrusters", str(exc))]) from None
         demand = thrusters.allocate(tau_command)

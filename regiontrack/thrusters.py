@@ -25,6 +25,14 @@ Limits may be asymmetric per thruster, -reverse_limit_j <= f_j <= limit_j (a T20
 ESC's zero-thrust band around the neutral command: the thruster produces
 f - clip(f, -delta, delta) (nothing for |f| <= delta, continuous outside).
 
+An optional thrust curve F(u) = sum_k c_k u^k (thrust in N for the normalised ESC
+command u in [-1, 1]) models the thruster's static map.  Compensated (the default),
+the command is u = F^-1(f), found by 40 bisection steps on [-1, 1] (a CasADi
+expression; a root exists because the limits lie within [F(-1), F(1)], so F(u) = f to
+2^-40 of the command range); uncompensated, the command is the linear guess
+u = f / F(1) (f >= 0) or f / -F(-1) and the thruster makes F(u), an actuator
+nonlinearity the controller does not know.
+
 Saturation-aware allocation (``allocation: saturation_aware``) solves the box-bounded
 weighted least-squares problem
 
@@ -112,7 +120,12 @@ class ThrusterModel:
     dead_band: float | Sequence[float] | None = None
     allocation: str = "pseudo_inverse"
     iterations: int = 20
+    thrust_curve: Sequence[float] | None = None
+    curve_compensated: bool = True
     B_pinv: np.ndarray = field(init=False, repr=False)
+
+    #: bisection steps of the thrust-curve inversion
+    CURVE_STEPS = 40
 
     def __post_init__(self):
         self.B = np.asarray(self.B, dtype=float)
@@ -126,6 +139,29 @@ class ThrusterModel:
         self.symmetric = self.reverse_limit is None
         self.reverse_limit = self.limit.copy() if self.symmetric else self._per_thruster(self.reverse_limit)
         self.dead_band = None if self.dead_band is None else self._per_thruster(self.dead_band)
+        if self.thrust_curve is not None:
+            self.thrust_curve = [float(c) for c in self.thrust_curve]
+            top, bottom = self.curve(1.0), self.curve(-1.0)
+            if np.any(self.upper > top) or np.any(self.lower < bottom):
+                raise ValueError(f"the thrust limits exceed what the thrust curve reaches at full command "
+                                 f"[F(-1), F(1)] = [{bottom:.4g}, {top:.4g}] N")
+
+    def curve(self, u):
+        """F(u) = sum_k c_k u^k, k = 1..K (N)."""
+        return sum(c * u ** (k + 1) for k, c in enumerate(self.thrust_curve))
+
+    def curve_command(self, f) -> ca.SX:
+        """The normalised command u for a thrust f: F^-1(f) by bisection (compensated) or the
+        linear guess f / F(+-1) (uncompensated)."""
+        top, bottom = self.curve(1.0), self.curve(-1.0)
+        if not self.curve_compensated:
+            return ca.if_else(f >= 0, f / top, f / -bottom)
+        lo, hi = -ca.DM.ones(self.n), ca.DM.ones(self.n)
+        for _ in range(self.CURVE_STEPS):
+            mid = 0.5 * (lo + hi)
+            below = self.curve(mid) < f
+            lo, hi = ca.if_else(below, mid, lo), ca.if_else(below, hi, mid)
+        return 0.5 * (lo + hi)
 
     def _per_thruster(self, value) -> np.ndarray:
         return np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
@@ -181,7 +217,10 @@ class ThrusterModel:
         return self.saturate(demand)
 
     def produced(self, f_command) -> ca.SX:
-        """What the thrusters make of a command: the dead band removed (f - clip(f, -delta, delta))."""
+        """What the thrusters make of a command: through the thrust curve F(u(f)) if there is
+        one, then the dead band removed (f - clip(f, -delta, delta))."""
+        if self.thrust_curve is not None:
+            f_command = self.curve(self.curve_command(f_command))
         if self.dead_band is None:
             return f_command
         delta = ca.DM(self.dead_band)

@@ -61,7 +61,7 @@ class Preset:
     def thruster_settings(self, dead_band: bool = False) -> dict:
         """The preset's thrusters as ``plant.thrusters`` keys: positions, directions, limits and,
         with ``dead_band``, its dead band (an uncompensated ESC dead band is opt-in: set
-        ``plant.thrusters.dead_band``)."""
+        ``plant.thrusters.dead_band``; so is the thrust curve, :meth:`thrust_curve`)."""
         if self.thrusters is None:
             return {}
         positions, directions = thruster_layout(self.thrusters["groups"])
@@ -70,6 +70,11 @@ class Preset:
             if key in self.thrusters:
                 out[key] = float(self.thrusters[key]["value"])
         return out
+
+    def thrust_curve(self) -> list[float] | None:
+        """The preset's command -> thrust polynomial (coefficients of u^1, u^2, ...), if any."""
+        entry = (self.thrusters or {}).get("thrust_curve")
+        return None if entry is None else [float(c) for c in entry["value"]]
 
 
 def preset_names() -> list[str]:
@@ -115,7 +120,7 @@ def load_preset(name: str) -> Preset:
     sources = data.get("sources", {})
     cited = dict(data["parameters"])
     cited["hull_radius"] = data["hull_radius"]
-    for key in ("limit", "reverse_limit", "dead_band"):
+    for key in ("limit", "reverse_limit", "dead_band", "thrust_curve"):
         if key in (data.get("thrusters") or {}):
             cited[f"thrusters.{key}"] = data["thrusters"][key]
     for key, entry in cited.items():

@@ -108,3 +108,28 @@ def test_config_with_the_preset_thrusters(tmp_path):
     cfg["plant"]["thrusters"].update(dead_band=1.0, reverse_limit=[40.0] * 7)
     with pytest.raises(ConfigError, match="reverse_limit"):
         rt.load_config(cfg)
+
+
+def test_thrust_curve_compensated_and_not():
+    """von Benzon's F(u) (about +-30 N at |u| = 1): compensated, the thrusters make what was
+    allocated (bisection to 2^-40 of the command); uncompensated, F(f / F(1))."""
+    coefficients = load_preset("bluerov2_heavy").thrust_curve()
+
+    def F(u):
+        return sum(c * u ** (k + 1) for k, c in enumerate(coefficients))   # written out again
+
+    f = ca.SX.sym("f", 8)
+    x = np.array([-30.0, -12.5, -0.3, 0.0, 0.01, 7.0, 16.6, 30.0])
+    for compensated, expected in ((True, x), (False, F(np.where(x >= 0, x / F(1.0), x / -F(-1.0))))):
+        thr = ThrusterModel(B, 30.0, thrust_curve=coefficients, curve_compensated=compensated)
+        produced = np.array(ca.Function("p", [f], [thr.produced(f)])(x)).ravel()
+        np.testing.assert_allclose(produced, expected, rtol=0, atol=1e-9)
+    assert not np.allclose(expected, x, atol=0.5)   # the uncompensated curve is a real nonlinearity
+    with pytest.raises(ValueError, match="exceed what the thrust curve reaches"):
+        ThrusterModel(B, 50.0, reverse_limit=40.0, thrust_curve=coefficients)
+    cfg = yaml.safe_load((CONFIGS / "bluerov2_cube.yaml").read_text())
+    cfg["plant"]["thrusters"].update(thrust_curve=coefficients)
+    with pytest.raises(ConfigError, match="plant.thrusters.*thrust curve"):
+        rt.build(cfg)
+    cfg["plant"]["thrusters"].update(limit=30.0, reverse_limit=30.0)
+    assert rt.build(cfg).thrusters.thrust_curve == coefficients

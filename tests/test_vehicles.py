@@ -197,7 +197,7 @@ def test_every_number_in_a_preset_is_cited(name):
     assert set(PRESET_NAMES) <= set(preset_names())
     raw = yaml.safe_load((ROOT / "regiontrack" / "presets" / f"{name}.yaml").read_text())
     entries = dict(raw["parameters"], hull_radius=raw["hull_radius"])
-    for key in ("limit", "reverse_limit", "dead_band"):
+    for key in ("limit", "reverse_limit", "dead_band", "thrust_curve"):
         if key in (raw.get("thrusters") or {}):
             entries[key] = raw["thrusters"][key]
     for key, entry in entries.items():

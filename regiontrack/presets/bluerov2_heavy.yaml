@@ -75,5 +75,9 @@ thrusters:
        alpha: [0.0, 4.15, 1.01, pi], beta: [0.0, 0.0, 0.0, 0.0], unit: "m, rad", note: "vertical, pushing up"}
   limit: {value: 50.0, unit: N, source: bluerobotics_t200, table: "16 V, 1900 us: about +50.0 N forward"}
   reverse_limit: {value: 40.0, unit: N, source: bluerobotics_t200, table: "16 V, 1100 us: about -40.0 N reverse"}
+  # opt-in (plant.thrusters.thrust_curve): the paper's command -> thrust map, about +-30 N at |u| = 1
+  thrust_curve: {value: [8.9, 0.0, 176.0, 0.0, -404.1, 0.0, 389.9, 0.0, -140.3], unit: "N (coefficients of u^1..u^9)",
+                 source: vonbenzon2022, table: "thruster map of the paper's simulator code (as transcribed in
+                   shared/research/bluerov2.md): F(V) = -140.3 V^9 + 389.9 V^7 - 404.1 V^5 + 176.0 V^3 + 8.9 V"}
   dead_band: {value: 2.0, unit: N, source: derived, table: "T200 16 V: zero thrust from 1480 to 1520 us, i.e. 20 us
     of the 380-400 us half ranges that reach 40-50 N: 20/400 x 40 N = 2.0 N (bluerobotics_t200)"}
