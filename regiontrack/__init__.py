@@ -14,4 +14,6 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["Config", "ConfigError", "System", "build", "load_config", "__version__"]
+from .sweep import load_sweep, run_sweep  # noqa: E402  (its modules read __version__)
+
+__all__ = ["Config", "ConfigError", "System", "build", "load_config", "load_sweep", "run_sweep", "__version__"]

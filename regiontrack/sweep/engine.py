@@ -1,0 +1,395 @@
+"""Run many configs: group by structure, compile once per group, batch runs through one C call.
+
+Grouping.  A run's overrides split in two kinds:
+
+- the initial state (``initial_state.eta``, ``initial_state.v``): x0 is an input of the
+  compiled rollout, so these never need a new library;
+- everything else changes the generated C today (every number is baked in), so runs are
+  grouped by a hash of their config without the initial state (and without name,
+  description and plots, which do not reach the C); each group is compiled once (the
+  codegen cache is content-hashed, so a group seen before costs no compile at all).
+
+Batching.  For RK4 a group's library holds, besides the functions of
+:class:`~regiontrack.simulation.Simulator`, ``rollout_batch``: ``rollout_chunk`` mapped
+over M columns of [x; t] (``casadi.Function.map`` with ``serial``, ``thread`` or
+``openmp``), so M runs advance one chunk in one call into C.  Divergence is checked per
+run and chunk exactly as the Simulator does; a diverged run stops being recorded (its
+column keeps being fed its last good state) and becomes a row with status ``diverged``.
+CVODES runs are batched at the Python level (one integrator per run, one library per group).
+
+Reduction on the worker.  A batch returns one row per run (overrides, status, message,
+flattened metrics): never a trajectory.  A worker holds at most the M state histories of
+its batch (M x samples x (nx + 1) doubles: 1.1 MiB per run for 65 s of the cube at 10 ms)
+plus one run's outputs at a time (3.2 MiB), whatever the sweep's size.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..codegen import CompiledLibrary, compile_functions, default_cache_dir, file_sha256, load_functions
+from .spec import STATE_KEYS, Sweep, SweepRun, set_key_path
+
+__all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "flatten_metrics",
+           "structure_key", "is_state_key", "MAP_MODES"]
+
+#: how ``rollout_batch`` evaluates its M columns (casadi map parallelization)
+MAP_MODES = ("serial", "thread", "openmp")
+
+#: metrics that are prose, or recorded elsewhere in the row
+_SKIPPED_METRICS = {"status", "message", "wall_time_s", "regiontrack_version", "entry_tolerance_meaning",
+                    "peaks_note"}
+
+
+def is_state_key(path: str) -> bool:
+    """True if ``path`` only changes x0 (an input of the compiled rollout)."""
+    return any(path == k or path.startswith(k + "[") for k in STATE_KEYS)
+
+
+def structure_key(config: dict) -> str:
+    """A hash of everything in a config that reaches the generated C (all but x0 and labels)."""
+    reduced = {k: v for k, v in config.items() if k not in ("initial_state", "name", "description", "plots")}
+    return hashlib.sha256(json.dumps(reduced, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def config_hash(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class LibrarySpec:
+    """Where a worker finds a group's compiled library (path in a shared cache, or bytes)."""
+
+    name: str
+    path: str
+    sha256: str
+    functions: list[str]
+
+
+@dataclass
+class Group:
+    """Runs that share one compiled library."""
+
+    key: str
+    config: dict                    # the group's config (structural overrides applied; base initial state)
+    runs: list[SweepRun] = field(default_factory=list)
+    library: LibrarySpec | None = None
+
+
+def group_runs(sweep: Sweep, runs: list[SweepRun]) -> list[Group]:
+    """Group ``runs`` by structure, in order of their first run."""
+    groups: dict[str, Group] = {}
+    for run in runs:
+        cfg = copy.deepcopy(sweep.base)
+        for key, value in run.overrides.items():
+            if not is_state_key(key):
+                set_key_path(cfg, key, value)
+        key = structure_key(cfg)
+        if key not in groups:
+            groups[key] = Group(key, cfg)
+        groups[key].runs.append(run)
+    return list(groups.values())
+
+
+# ----------------------------------------------------------------------------- compiled functions
+def _library_name(config: dict, batch: int, map_mode: str) -> str:
+    stem = re.sub(r"\W", "_", str(config.get("name", "sweep")))
+    return f"rt_sweep_{stem}"[:48] + (f"_m{batch}{map_mode[0]}" if batch > 1 else "")
+
+
+def _functions(simulator, batch: int, map_mode: str):
+    """The Simulator's functions plus ``rollout_batch`` (RK4 and batch > 1)."""
+    import casadi as ca
+
+    funcs = simulator.functions()
+    if simulator.sim.integrator == "rk4" and batch > 1:
+        rollout = next(f for f in funcs if f.name() == "rollout_chunk")
+        xt = ca.MX.sym("xt", rollout.size1_in(0), batch)
+        h = ca.MX.sym("h")
+        mapped = rollout.map(batch, map_mode)
+        funcs.append(ca.Function("rollout_batch", [xt, h], [mapped(xt, h)], ["xt0", "h"], ["XT"]))
+    return funcs
+
+
+def _flags(map_mode: str) -> tuple[str, ...]:
+    return ("-O3", "-fopenmp") if map_mode == "openmp" else ("-O3",)
+
+
+def compile_group(config: dict, batch: int, map_mode: str = "serial", cache_dir=None) -> tuple[LibrarySpec, CompiledLibrary]:
+    """Build and compile a group's library (a cache hit when it was compiled before)."""
+    from ..simulation import Simulator
+    from ..system import build
+
+    simulator = Simulator(build(config), cache_dir=cache_dir, progress=False)
+    funcs = _functions(simulator, batch, map_mode)
+    name = _library_name(config, batch, map_mode)
+    library = compile_functions(funcs, name, cache_dir=cache_dir, flags=_flags(map_mode))
+    spec = LibrarySpec(name, str(library.path), file_sha256(library.path), [f.name() for f in funcs])
+    return spec, library
+
+
+# ----------------------------------------------------------------------------- worker side
+class _GroupRuntime:
+    """What a worker keeps per group: the built system, a Simulator bound to the loaded library."""
+
+    def __init__(self, config: dict, library: CompiledLibrary, batch: int):
+        from ..config import load_config
+        from ..simulation import Simulator
+        from ..system import build
+
+        self.config = load_config(config)
+        self.system = build(self.config)
+        self.simulator = Simulator(self.system, progress=False)
+        self.simulator.library = library
+        self.batch = batch
+        self.batch_call = None
+        if "rollout_batch" in library.functions:
+            from ..simulation import ZeroCopyCall
+
+            self.batch_call = ZeroCopyCall(library["rollout_batch"])
+
+
+_RUNTIMES: dict[str, _GroupRuntime] = {}   # per worker process: group key -> runtime
+_MAX_RUNTIMES = 64
+
+
+def _received_library(spec: LibrarySpec, data: bytes, cache_dir) -> Path:
+    """Write library bytes sent by the client into this machine's cache (once) and return the path."""
+    root = Path(cache_dir) if cache_dir else default_cache_dir()
+    path = root.expanduser() / "sweep-received" / f"{spec.name}-{spec.sha256[:16]}" / f"{spec.name}.so"
+    if not (path.is_file() and file_sha256(path) == spec.sha256):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    return path
+
+
+def _load_library(spec: LibrarySpec, data: bytes | None, cache_dir) -> CompiledLibrary | None:
+    start = time.perf_counter()
+    path = Path(spec.path)
+    if not (path.is_file() and file_sha256(path) == spec.sha256):
+        if data is None:
+            return None
+        path = _received_library(spec, data, cache_dir)
+    functions = load_functions(path, spec.name, spec.functions)
+    return CompiledLibrary(name=spec.name, path=path, source_path=path.with_suffix(".c"), functions=functions,
+                           cache_hit=True, generate_seconds=0.0, compile_seconds=0.0,
+                           load_seconds=time.perf_counter() - start, key=spec.sha256)
+
+
+def _runtime(task: dict, library_data: bytes | None) -> _GroupRuntime:
+    key = f"{task['group_key']}-{task['batch']}-{task['map_mode']}"
+    runtime = _RUNTIMES.get(key)
+    if runtime is None:
+        library = None
+        if task.get("library") is not None:
+            library = _load_library(LibrarySpec(**task["library"]), library_data, task.get("cache_dir"))
+        if library is None:   # a group of one batch: compiled here (in parallel with other workers' groups)
+            _, library = compile_group(task["config"], task["batch"], task["map_mode"], task.get("cache_dir"))
+        if len(_RUNTIMES) >= _MAX_RUNTIMES:
+            _RUNTIMES.pop(next(iter(_RUNTIMES)))
+        runtime = _RUNTIMES[key] = _GroupRuntime(task["config"], library, task["batch"])
+    return runtime
+
+
+def _initial_state(runtime: _GroupRuntime, base_state: dict, overrides: dict):
+    """x0 of one run (the group's x0 with eta and v replaced) and its initial_state block."""
+    from ..config import InitialStateConfig
+
+    state = {"initial_state": copy.deepcopy(base_state)}
+    for key, value in overrides.items():
+        if is_state_key(key):
+            set_key_path(state, key, value)
+    checked = InitialStateConfig.model_validate(state["initial_state"])
+    x0 = runtime.system.x0.copy()
+    x0[:6] = checked.eta_values()
+    x0[6:12] = checked.v
+    return x0, state["initial_state"]
+
+
+def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
+    """Run the runs of one batch (one group) and return their rows; the unit of work of every executor.
+
+    ``task``: group_key, config, library (LibrarySpec as dict or None), batch, map_mode, cache_dir,
+    runs [(run_id, seed, overrides)], trajectories (folder or None), decimate.
+    """
+    from ..config import ConfigError
+
+    start = time.perf_counter()
+    try:
+        runtime = _runtime(task, library_data)
+    except Exception as exc:   # the group cannot be built or loaded: every run is a failed row
+        message = f"the group could not be built: {type(exc).__name__}: {str(exc).splitlines()[0][:300]}"
+        return [_row(task, run, "failed", message, {}, 0.0) for run in task["runs"]]
+    prepared, rows = [], {}
+    for run in task["runs"]:
+        run_id, _seed, overrides = run
+        try:
+            x0, state = _initial_state(runtime, task["config"]["initial_state"], overrides)
+            prepared.append((run, x0, state))
+        except (ConfigError, ValueError, KeyError) as exc:
+            text = str(exc).replace("\n", " ")
+            rows[run_id] = _row(task, run, "invalid", f"initial state: {text[:300]}", {}, 0.0)
+    results = _simulate(runtime, [x0 for _, x0, _ in prepared])
+    per_run = (time.perf_counter() - start) / max(len(task["runs"]), 1)
+    from ..metrics import compute_metrics
+
+    for (run, x0, state), result in zip(prepared, results):
+        try:
+            metrics = compute_metrics(runtime.config, result)
+            status, message = result.status, result.message
+            if task.get("trajectories"):
+                _save_trajectory(Path(task["trajectories"]), run[0], result, task.get("decimate", 10))
+        except Exception as exc:   # a metric that cannot be computed must not lose the sweep
+            metrics, status, message = {}, "failed", f"metrics failed: {type(exc).__name__}: {exc}"
+        cfg = dict(task["config"], initial_state=state)
+        rows[run[0]] = _row(task, run, status, message, metrics, per_run, config_hash(cfg))
+    return [rows[run[0]] for run in task["runs"]]
+
+
+def _simulate(runtime: _GroupRuntime, x0s: list[np.ndarray]):
+    """Results of each x0: batched through ``rollout_batch`` where it exists, else one Simulator run each."""
+    if not x0s:
+        return []
+    if runtime.batch_call is not None:
+        out = []
+        for i in range(0, len(x0s), runtime.batch):
+            out += _rollout_batch(runtime, x0s[i:i + runtime.batch])
+        return out
+    from ..simulation import Simulator
+
+    out = []
+    for x0 in x0s:
+        simulator = Simulator(dataclasses.replace(runtime.system, x0=x0), progress=False)
+        simulator.library = runtime.simulator.library
+        out.append(simulator.run())
+    return out
+
+
+def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
+    """Advance up to M runs together, a chunk per call into C, checking each run as Simulator.run does."""
+    from ..simulation import Results, _advice, _fpe_quiet
+
+    sim = runtime.simulator
+    system, cfg = runtime.system, sim.sim
+    m, n = runtime.batch, len(x0s)
+    k = sim.samples_per_chunk
+    nxt = system.nx + 1
+    total = int(round(cfg.duration / cfg.output_step))
+    xt = np.zeros((m, nxt))
+    xt[:n, :-1] = np.asarray(x0s)
+    xt[n:] = xt[0]                      # padding columns: copies of the first run, discarded
+    history = np.empty((n, total + 1, nxt))
+    history[:, 0] = xt[:n]
+    end = np.full(n, total + 1)         # number of valid samples per run
+    status = ["completed"] * n
+    message = [""] * n
+    start = time.perf_counter()
+    for j in range(n):
+        bad, reason = sim._first_divergent(xt[j:j + 1])
+        if bad is not None:
+            end[j], status[j], message[j] = 1, "diverged", f"the initial state is unusable: {reason}"
+    active = np.array([s == "completed" for s in status] + [False] * (m - n))
+    done = 0
+    while done < total and active.any():
+        with _fpe_quiet():
+            (XT,) = runtime.batch_call(xt, cfg.step)   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k..
+        chunks = XT.reshape(m, k, nxt)
+        take = min(k, total - done)
+        for j in np.flatnonzero(active[:n]):
+            chunk = chunks[j, :take]
+            bad, reason = sim._first_divergent(chunk)
+            if bad is not None:
+                history[j, done + 1:done + 1 + bad] = chunk[:bad]
+                end[j] = done + 1 + bad
+                status[j] = "diverged"
+                message[j] = f"simulation diverged at t = {chunk[bad, -1]:.6g} s: {reason}. " + _advice(cfg)
+                active[j] = False
+                continue
+            history[j, done + 1:done + 1 + take] = chunk
+            xt[j] = chunk[-1]
+        done += take
+    simulate_s = (time.perf_counter() - start) / n
+    tol = system.config.metrics.entry_tolerance
+    results = []
+    for j in range(n):
+        h = history[j, :end[j]]
+        t, x = h[:, -1], h[:, :-1]
+        post = time.perf_counter()
+        outputs = sim._outputs(sim.library, t, x)
+        timings = {"simulate": simulate_s, "outputs": time.perf_counter() - post}
+        inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]   # as in Simulator.run
+        results.append(Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
+                               status=status[j], message=message[j], timings=timings, inside=inside,
+                               entry_tolerance=tol))
+    return results
+
+
+def _save_trajectory(folder: Path, run_id: int, result, decimate: int) -> None:
+    """A decimated trajectory (every ``decimate``-th sample and the last) written by the worker itself."""
+    folder.mkdir(parents=True, exist_ok=True)
+    idx = np.unique(np.r_[np.arange(0, len(result.t), max(1, int(decimate))), len(result.t) - 1])
+    path = folder / f"run-{run_id:06d}.npz"
+    tmp = folder / f".run-{run_id:06d}.{os.getpid()}.tmp"
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(fh, t=result.t[idx], eta=result.eta[idx], v=result.v[idx],
+                            theta_hat=result.theta_hat[idx], tau=result.outputs["tau"][idx],
+                            eta_o=result.outputs["eta_o"][idx], status=np.array(result.status))
+    os.replace(tmp, path)
+
+
+# ----------------------------------------------------------------------------- rows
+def flatten_metrics(metrics: dict, prefix: str = "") -> dict:
+    """metrics.json as flat columns: ``all_inside.settle_s``, ``peak_abs_tau.X`` ... (None -> NaN)."""
+    out = {}
+    for key, value in metrics.items():
+        if not prefix and key in _SKIPPED_METRICS:
+            continue
+        name = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            out.update(flatten_metrics(value, name))
+        elif isinstance(value, str):
+            continue                      # notes and rules: prose, the same in every row
+        elif isinstance(value, bool):
+            out[name] = value
+        elif value is None:
+            out[name] = math.nan
+        elif isinstance(value, (int, float)):
+            out[name] = float(value)
+    return out
+
+
+def override_columns(overrides: dict) -> dict:
+    """One column per swept scalar: ``initial_state.eta[0]`` ... for vector values."""
+    out = {}
+    for key, value in overrides.items():
+        if isinstance(value, list) and all(isinstance(v, (int, float, str)) for v in value):
+            for i, v in enumerate(value):
+                out[f"{key}[{i}]"] = v
+        elif isinstance(value, (list, dict)):
+            out[key] = json.dumps(value)
+        else:
+            out[key] = value
+    return out
+
+
+def _row(task, run, status, message, metrics, wall, cfg_hash="") -> dict:
+    run_id, seed, overrides = run
+    row = {"run_id": int(run_id), "seed": int(seed), "config_hash": cfg_hash, "structure": task["group_key"],
+           "status": status, "message": message}
+    row.update(override_columns(overrides))
+    row.update(flatten_metrics(metrics))
+    row["wall_s"] = float(wall)
+    return row
