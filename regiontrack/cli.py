@@ -19,6 +19,7 @@ examples:
   regiontrack run configs/paper_pipe.yaml --out out/pipe --pdf
   regiontrack validate configs/my_experiment.yaml   # list every problem at once
   regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
+  regiontrack sweep configs/sweeps/cube_initial_poses.yaml --out results/sweeps/cube --workers 2
 
 A config is YAML: vehicle parameters, adapted parameters, gains, the moving
 reference eta_o(t) and scaling S(t) as expressions of t, a list of regions,
@@ -48,8 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--cache-dir", help="compiled-C cache (default: ~/.cache/regiontrack or $REGIONTRACK_CACHE)")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
 
-    val = sub.add_parser("validate", help="check a config and report every problem at once")
+    val = sub.add_parser("validate", help="check a config or a sweep file and report every problem at once")
     val.add_argument("config")
+
+    from .sweep.cli import add_parser as sweep_options
+
+    sweep_options(sub)
 
     gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
     from .embedded import build_parser as embedded_options
@@ -103,6 +108,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.command == "validate":
+            from .sweep import is_sweep_file
+
+            if is_sweep_file(args.config):
+                from .sweep.cli import validate
+
+                return validate(args.config)
             config = load_config(args.config)
             from .system import build
 
@@ -132,6 +143,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{status}: {result.results.message}", file=sys.stderr)
                 return 130 if status == "interrupted" else 1
             return 0
+        if args.command == "sweep":
+            from .sweep.cli import run_args
+
+            return run_args(args)
         if args.command == "codegen":
             from .embedded import run_args
 
