@@ -1,0 +1,208 @@
+"""Sweeps: rows independent of executor and batch, equal to a plain Simulator run; resume; worker death;
+bad sweep files; diverging runs as rows."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+import regiontrack as rt
+from regiontrack.cli import main
+from regiontrack.metrics import compute_metrics
+from regiontrack.simulation import Simulator
+from regiontrack.sweep import load_sweep_file, run_config
+from regiontrack.sweep.engine import flatten_metrics
+
+from conftest import CONFIGS
+
+LOW = [4.0, -3.0, 2.0, -0.3, -0.3, -0.3]
+HIGH = [6.0, -1.0, 4.0, 0.3, 0.3, 0.3]
+
+
+def _sweep(tmp_path, name="s.yaml", **fields) -> str:
+    data = {"name": "tiny", "base": str(CONFIGS / "cube.yaml"), "seed": 7, "runs": 5,
+            "overrides": {"simulation.duration": 2.0},
+            "random": {"initial_state.eta": {"uniform": {"low": LOW, "high": HIGH}}}}
+    data.update(fields)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def _rows(out):
+    return out.frame.drop(columns=["wall_s"])
+
+
+def _oracle_row(sweep_file, run_id) -> dict:
+    """The metrics of one run alone: its full config through today's Simulator."""
+    cfg = rt.load_config(run_config(sweep_file, run_id))
+    results = Simulator(rt.build(cfg), progress=False).run()
+    return flatten_metrics(compute_metrics(cfg, results)) | {"status": results.status}
+
+
+def _same(a, b) -> bool:
+    return a == b or (isinstance(a, float) and np.isnan(a) and np.isnan(b))
+
+
+def test_expansion_order_counts_and_seeds(tmp_path):
+    path = _sweep(tmp_path, runs=2, grid={"controller.alpha": [1, 2]},
+                  zip={"regions[0].kp": [20, 30, 40], "regions[1].kp": [200, 300, 400]})
+    sweep = load_sweep_file(path)
+    assert len(sweep) == 2 * 3 * 2
+    runs = sweep.runs()
+    assert [r.overrides["controller.alpha"] for r in runs] == [1] * 6 + [2] * 6       # grid outermost
+    assert [r.overrides["regions[0].kp"] for r in runs[:6]] == [20, 20, 30, 30, 40, 40]
+    assert all(r.overrides["regions[1].kp"] == 10 * r.overrides["regions[0].kp"] for r in runs)
+    # run i draws from SeedSequence(seed).spawn(N)[i], whatever else is asked for
+    child = np.random.SeedSequence(7).spawn(len(sweep))[9]
+    expected = np.random.default_rng(child).uniform(LOW, HIGH)
+    np.testing.assert_array_equal(runs[9].overrides["initial_state.eta"], expected)
+    assert sweep.runs([9])[0].overrides == runs[9].overrides
+
+
+def test_rows_identical_across_executors_and_equal_to_a_run_alone(tmp_path, cache_dir):
+    path = _sweep(tmp_path)
+    serial = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=3, summary=False, cache_dir=cache_dir)
+    pool = rt.run_sweep(path, tmp_path / "pool", workers=2, batch=2, summary=False, cache_dir=cache_dir)
+    dask = rt.run_sweep(path, tmp_path / "dask", workers=2, dask="local", batch=3, summary=False,
+                        cache_dir=cache_dir)
+    assert (serial.stats["backend"], pool.stats["backend"]) == ("serial", "process pool")
+    assert "LocalCluster" in dask.stats["backend"]
+    for other in (pool, dask):
+        pd.testing.assert_frame_equal(_rows(serial), _rows(other), check_exact=True)
+    frame = serial.frame
+    assert list(frame["run_id"]) == list(range(5)) and set(frame["status"]) == {"completed"}
+    for run_id in (0, 4):
+        oracle = _oracle_row(path, run_id)
+        row = frame.iloc[run_id]
+        different = [k for k, v in oracle.items() if not _same(v, row[k])]
+        assert not different, different
+    assert rt.load_sweep(tmp_path / "pool").equals(pool.frame)
+    csv = pd.read_csv(tmp_path / "serial" / "runs.csv")
+    np.testing.assert_allclose(csv["all_inside.first_entry_s"], frame["all_inside.first_entry_s"])
+
+
+def test_interrupt_keeps_rows_and_resume_runs_only_what_is_missing(tmp_path, cache_dir, monkeypatch):
+    from regiontrack.sweep import runner
+
+    path = _sweep(tmp_path, runs=7)
+    full = rt.run_sweep(path, tmp_path / "full", workers=1, batch=2, summary=False, cache_dir=cache_dir)
+    calls = []
+    real = runner.run_batch
+
+    def interrupted_after_two(task, data=None):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append([r[0] for r in task["runs"]])
+        return real(task, data)
+
+    monkeypatch.setattr(runner, "run_batch", interrupted_after_two)
+    out = tmp_path / "out"
+    first = rt.run_sweep(path, out, workers=1, batch=2, summary=False, cache_dir=cache_dir)
+    assert first.status == "interrupted"
+    assert list(rt.load_sweep(out)["run_id"]) == [0, 1, 2, 3]
+    with pytest.raises(rt.ConfigError, match="--resume"):     # never overwrites rows silently
+        rt.run_sweep(path, out, workers=1, batch=2, summary=False, cache_dir=cache_dir)
+
+    calls.clear()
+    monkeypatch.setattr(runner, "run_batch", lambda task, data=None: calls.append(
+        [r[0] for r in task["runs"]]) or real(task, data))
+    second = rt.run_sweep(path, out, workers=1, batch=2, resume=True, cache_dir=cache_dir)
+    assert sorted(i for c in calls for i in c) == [4, 5, 6]
+    assert second.status == "completed" and second.stats["runs_todo"] == 3
+    pd.testing.assert_frame_equal(_rows(second), _rows(full), check_exact=True)
+    summary = (out / "summary.md").read_text()
+    assert summary.count("regiontrack run ") == 5 and "7 of 7" in summary
+    reproduce = sorted((out / "reproduce").glob("run-*.yaml"))
+    assert len(reproduce) == 5
+    changed = tmp_path / "changed.yaml"
+    changed.write_text(open(path).read().replace("seed: 7", "seed: 8"))
+    with pytest.raises(rt.ConfigError, match="different sweep"):
+        rt.run_sweep(str(changed), out, workers=1, resume=True, summary=False, cache_dir=cache_dir)
+
+
+def test_killing_a_localcluster_worker_loses_and_duplicates_no_row(tmp_path, cache_dir):
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    from regiontrack.sweep.store import read_rows
+
+    path = _sweep(tmp_path, runs=10, overrides={"simulation.duration": 8.0})
+    out = tmp_path / "killed"
+    killed = {}
+    import dask
+
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        pids = client.run(os.getpid)
+
+        def kill_when_rows_appear():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline:
+                parts = list((out / "runs").glob("part-*.parquet")) if (out / "runs").is_dir() else []
+                if parts:
+                    killed["rows_before"] = read_rows(out).num_rows
+                    os.kill(next(iter(pids.values())), signal.SIGKILL)
+                    return
+                time.sleep(0.01)
+
+        killer = threading.Thread(target=kill_when_rows_appear)
+        killer.start()
+        result = rt.run_sweep(path, out, dask=client, batch=1, summary=False, flush_rows=1, cache_dir=cache_dir)
+        killer.join()
+    assert 0 < killed["rows_before"] < 10, killed          # the kill happened mid-sweep
+    raw = read_rows(out).to_pandas()                         # every part, not de-duplicated
+    assert sorted(raw["run_id"]) == list(range(10))
+    assert result.status == "completed"
+    reference = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=4, summary=False, cache_dir=cache_dir)
+    pd.testing.assert_frame_equal(_rows(result), _rows(reference), check_exact=True)
+
+
+def test_diverging_runs_are_rows_and_do_not_disturb_their_batch(tmp_path, cache_dir):
+    path = _sweep(tmp_path, runs=1, random={}, grid={"initial_state.eta[0]": [5.2, 9.0, 5000.0]},
+                  overrides={"simulation.duration": 3.0, "simulation.sanity.max_speed": 0.3,
+                             "initial_state.eta": [5.0, -1.0, 3.0, 0.0, 0.0, 0.0]})
+    out = rt.run_sweep(path, tmp_path / "d", workers=1, batch=3, summary=False, cache_dir=cache_dir)
+    frame = out.frame
+    assert list(frame["status"]) == ["completed", "diverged", "diverged"]
+    assert "exceeds simulation.sanity.max_speed" in frame["message"][1]
+    assert "the initial state is unusable" in frame["message"][2]
+    for run_id in (0, 1):     # the same numbers as each run alone (the Simulator stops at the same sample)
+        oracle = _oracle_row(path, run_id)
+        different = [k for k, v in oracle.items() if not _same(v, frame.iloc[run_id][k])]
+        assert not different, different
+    assert 0 < frame["simulated_s"][1] < 3.0
+
+
+@pytest.mark.parametrize("fields, key, reason", [
+    ({"grid": {"controller.Kvv": [1, 2]}}, "grid.controller.Kvv", "unknown key 'Kvv'"),
+    ({"grid": {"controller.Kv[0]": [100, -5]}}, "controller.Kv[0]", "greater than 0"),
+    ({"random": {"regions[5].kp": {"normal": {"mean": 1, "std": 1}}}}, "random.regions[5].kp", "out of range"),
+    ({"random": {"initial_state.eta": {"uniform": {"low": [0] * 6, "high": [1] * 5}}}},
+     "random.initial_state.eta.uniform", "same number of entries"),
+    ({"random": {"controller.alpha": {"log_uniform": {"low": 0, "high": 1}}}},
+     "random.controller.alpha", "must be > 0"),
+    ({"zip": {"controller.alpha": [1, 2], "regions[0].kp": [1]}}, "zip", "one length"),
+    ({"runz": 3}, "runz", "unknown key"),
+    ({"overrides": {"plant.current.velocity": [0, 0.1, 0]}}, "overrides.plant.current.velocity", "not set"),
+])
+def test_bad_sweep_files_exit_2_naming_the_key_path(tmp_path, capsys, fields, key, reason):
+    path = _sweep(tmp_path, **fields)
+    for command in (["validate", path], ["sweep", path, "--out", str(tmp_path / "o")]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert f"{key}" in err and reason in err, err
+    assert not (tmp_path / "o" / "runs").exists()
+
+
+def test_validate_recognises_a_sweep_file(tmp_path, capsys):
+    assert main(["validate", _sweep(tmp_path)]) == 0
+    assert "sweep tiny, 5 runs" in capsys.readouterr().out
