@@ -14,6 +14,13 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-from .sweep import load_sweep, run_sweep  # noqa: E402  (its modules read __version__)
+
+def __getattr__(name):
+    if name in ("run_sweep", "load_sweep"):   # imported on first use: `regiontrack run` does not pay for it
+        from . import sweep
+
+        return getattr(sweep, name)
+    raise AttributeError(f"module 'regiontrack' has no attribute {name!r}")
+
 
 __all__ = ["Config", "ConfigError", "System", "build", "load_config", "load_sweep", "run_sweep", "__version__"]

@@ -7,9 +7,17 @@
 See docs/sweeps.md for the sweep file format and the execution options.
 """
 
-from .runner import SweepOutput, run_sweep
-from .spec import Sweep, SweepFile, is_sweep_file, load_sweep_file, run_config
-from .store import load_sweep
+_HOMES = {"SweepOutput": "runner", "run_sweep": "runner", "Sweep": "spec", "SweepFile": "spec",
+          "is_sweep_file": "spec", "load_sweep_file": "spec", "run_config": "spec", "load_sweep": "store"}
+
+
+def __getattr__(name):
+    """Import on first use, so ``regiontrack`` commands that do not sweep do not pay for it."""
+    if name in _HOMES:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    raise AttributeError(f"module 'regiontrack.sweep' has no attribute {name!r}")
 
 __all__ = ["Sweep", "SweepFile", "SweepOutput", "is_sweep_file", "load_sweep", "load_sweep_file", "run_config",
            "run_sweep"]
