@@ -118,7 +118,9 @@ def _functions(simulator, batch: int, map_mode: str):
         xt = ca.MX.sym("xt", rollout.size1_in(0), batch)
         h = ca.MX.sym("h")
         mapped = rollout.map(batch, map_mode)
-        funcs.append(ca.Function("rollout_batch", [xt, h], [mapped(xt, h)], ["xt0", "h"], ["XT"]))
+        outs = mapped(xt, h)
+        outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
+        funcs.append(ca.Function("rollout_batch", [xt, h], outs, ["xt0", "h"], rollout.name_out()))
     return funcs
 
 
@@ -304,18 +306,26 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     active = np.array([s == "completed" for s in status] + [False] * (m - n))
     done = 0
     while done < total and active.any():
-        with _fpe_quiet():
-            (XT,) = runtime.batch_call(xt, cfg.step)   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k..
+        with _fpe_quiet():   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
+            XT, *watch = runtime.batch_call(xt, cfg.step)
         chunks = XT.reshape(m, k, nxt)
+        watches = watch[0].reshape(m, k, -1) if watch else None
         take = min(k, total - done)
         for j in np.flatnonzero(active[:n]):
             chunk = chunks[j, :take]
-            bad, reason = sim._first_divergent(chunk)
+            # the checks of Simulator.run: at the samples, then after every step (the watch output)
+            bad, reason = sim._first_divergent(chunk, previous_pitch=xt[j, 4])
+            sim._step_watch = watches[j] if watches is not None else None
+            step_row, step_reason = sim._first_failed_step(take)
+            if step_row is not None and (bad is None or step_row <= bad):
+                bad, text = step_row, f"simulation diverged {step_reason}. "
+            elif bad is not None:
+                text = f"simulation diverged at t = {chunk[bad, -1]:.6g} s: {reason}. "
             if bad is not None:
                 history[j, done + 1:done + 1 + bad] = chunk[:bad]
                 end[j] = done + 1 + bad
                 status[j] = "diverged"
-                message[j] = f"simulation diverged at t = {chunk[bad, -1]:.6g} s: {reason}. " + _advice(cfg)
+                message[j] = text + _advice(cfg)
                 active[j] = False
                 continue
             history[j, done + 1:done + 1 + take] = chunk
