@@ -90,6 +90,15 @@ def _summary(metrics: dict) -> str:
     if "pipe_clearance" in metrics:
         c = metrics["pipe_clearance"]
         lines.append(f"  min pipe clearance {c['min_m']:.3f} m at t = {c['at_s']:.2f} s")
+    integrator = metrics.get("integrator", {})
+    if integrator.get("switches") is not None:
+        d = integrator["dop853"]
+        line = f"  {integrator['method']}: DOP853 {d['accepted_steps']} steps ({d['rejected_steps']} rejected)"
+        if "bdf" in integrator:
+            line += f", CVODES BDF {integrator['bdf']['steps']} steps"
+        line += "; switches: " + (", ".join(f"to {s['to']} at {s['t_s']:.3g} s" for s in integrator["switches"])
+                                  or "none")
+        lines.append(line)
     lines.append(wall_time_line(metrics["wall_time_s"]))
     return "\n".join(lines)
 
@@ -134,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
             out = Path(args.out) if args.out else Path("results") / config.name
             result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
                                     cache_dir=args.cache_dir, progress=False if args.quiet else None)
+            if result.integrator_note:
+                print(f"note: {result.integrator_note}", file=sys.stderr)
             if not args.quiet:
                 print(_summary(result.metrics))
                 print(f"wrote {out}/results.npz, metrics.json, config.resolved.yaml"

@@ -122,6 +122,10 @@ class CompiledLibrary:
         Time spent checking the library and loading its functions.
     key : str
         Full hexadecimal cache key.
+    unit_seconds : dict of str to float
+        Compiler wall time per C file when the library has several (they are
+        compiled in parallel, so ``compile_seconds`` is about their maximum
+        plus the link); empty for a one-file library or a cache hit.
     """
 
     name: str
@@ -133,6 +137,7 @@ class CompiledLibrary:
     compile_seconds: float
     load_seconds: float
     key: str
+    unit_seconds: dict[str, float] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> casadi.Function:
         """Return the loaded function called ``name``."""
@@ -297,7 +302,7 @@ def _compiler_version_cached(command: tuple[str, ...], size: int,
 # --------------------------------------------------------------------------
 
 def cache_key(source: str, compiler_command: Sequence[str], version: str,
-              flags: Sequence[str]) -> str:
+              flags: Sequence[str], extra: Mapping | None = None) -> str:
     """Return the sha256 hex digest identifying one compiled library.
 
     Parameters
@@ -310,6 +315,9 @@ def cache_key(source: str, compiler_command: Sequence[str], version: str,
         First line of the compiler's ``--version`` output.
     flags : sequence of str
         Compiler flags.
+    extra : mapping, optional
+        Further ingredients (the cold file and its flags, hand-written C
+        sources); absent for a one-file library, whose key is unchanged.
 
     Returns
     -------
@@ -324,6 +332,8 @@ def cache_key(source: str, compiler_command: Sequence[str], version: str,
         "flags": list(flags),
         "source": source,
     }
+    if extra:
+        ingredients["extra"] = dict(extra)
     encoded = json.dumps(ingredients, sort_keys=True).encode("utf-8")
     return hashlib.sha256(encoded).hexdigest()
 
@@ -441,6 +451,75 @@ def compile_shared_library(compiler_command: Sequence[str],
         _remove_quietly(pathlib.Path(temporary))
 
 
+def compile_and_link(compiler_command: Sequence[str],
+                     units: Sequence[tuple[pathlib.Path, Sequence[str]]],
+                     library_path: pathlib.Path) -> dict[str, float]:
+    """Compile several C files in parallel, each with its own flags, and link one shared library.
+
+    Each ``(source, flags)`` unit becomes an object file next to its source
+    (``-fPIC``, ``-I`` its folder, so hand-written files find their headers);
+    the compilers run at the same time, then one link writes a unique
+    temporary file that is renamed to ``library_path`` (as in
+    :func:`compile_shared_library`).
+
+    Returns
+    -------
+    dict of str to float
+        Wall time of each compiler process, keyed by source file name.
+
+    Raises
+    ------
+    CompilationError
+        If a compiler or the link fails.
+    """
+    running = []
+    objects = []
+    seconds: dict[str, float] = {}
+    try:
+        for source_path, unit_flags in units:
+            descriptor, obj = tempfile.mkstemp(dir=source_path.parent,
+                                               prefix=f".{source_path.stem}-", suffix=".o.tmp")
+            os.close(descriptor)
+            objects.append(pathlib.Path(obj))
+            command = [*compiler_command, *unit_flags, "-fPIC", "-I", str(source_path.parent),
+                       "-c", "-o", obj, str(source_path)]
+            try:
+                process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                           text=True)
+            except OSError as error:
+                raise CompilationError(
+                    f"could not run the C compiler {command[0]!r}: {error}\nsource: {source_path}",
+                    command=command, stderr=str(error), source_path=source_path) from error
+            running.append((process, command, source_path, time.perf_counter()))
+        failure = None
+        for process, command, source_path, started in running:
+            stdout, stderr = process.communicate()
+            seconds[source_path.name] = time.perf_counter() - started
+            if process.returncode != 0 and failure is None:
+                failure = _compilation_error(
+                    command, subprocess.CompletedProcess(command, process.returncode, stdout, stderr),
+                    source_path)
+        if failure is not None:
+            raise failure
+        descriptor, temporary = tempfile.mkstemp(dir=library_path.parent,
+                                                 prefix=f".{library_path.stem}-", suffix=".so.tmp")
+        os.close(descriptor)
+        objects.append(pathlib.Path(temporary))
+        command = [*compiler_command, "-shared", "-o", temporary, *map(str, objects[:-1]), "-lm"]
+        completed = subprocess.run(command, capture_output=True, text=True)
+        if completed.returncode != 0:
+            raise _compilation_error(command, completed, units[0][0])
+        os.replace(temporary, library_path)
+    finally:
+        for process, *_ in running:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+        for obj in objects:
+            _remove_quietly(obj)
+    return seconds
+
+
 def _compilation_error(command: list[str],
                        completed: subprocess.CompletedProcess,
                        source_path: pathlib.Path) -> CompilationError:
@@ -460,7 +539,7 @@ def _compilation_error(command: list[str],
                             source_path=source_path)
 
 
-def load_functions(library_path: pathlib.Path, name: str,
+def load_functions(library_path: pathlib.Path, name: str | Sequence[str],
                    function_names: Sequence[str]) -> dict[str, casadi.Function]:
     """Load ``function_names`` from a compiled library.
 
@@ -468,8 +547,9 @@ def load_functions(library_path: pathlib.Path, name: str,
     ----------
     library_path : pathlib.Path
         Shared library built from :func:`generate_source` output.
-    name : str
-        Library name given to :func:`generate_source` (the symbol prefix).
+    name : str or sequence of str
+        Library name given to :func:`generate_source` (the symbol prefix), or
+        the names of each generated file of a library built from several.
     function_names : sequence of str
         Functions to load.
 
@@ -487,7 +567,8 @@ def load_functions(library_path: pathlib.Path, name: str,
     _paths_loaded_in_this_process.add(str(library_path))
     functions = {fname: casadi.external(fname, str(library_path))
                  for fname in function_names}
-    check_scalar_types(library_path, name)
+    for prefix in ([name] if isinstance(name, str) else name):
+        check_scalar_types(library_path, prefix)
     return functions
 
 
@@ -547,7 +628,8 @@ class CacheLookup(NamedTuple):
 
 
 def look_up_cached_library(entry_dir: pathlib.Path, name: str,
-                           function_names: Sequence[str]) -> CacheLookup:
+                           function_names: Sequence[str],
+                           prefixes: Sequence[str] | None = None) -> CacheLookup:
     """Load the library of a cache entry if its checksum matches.
 
     The bytes are checked before the library reaches the dynamic loader:
@@ -575,7 +657,7 @@ def look_up_cached_library(entry_dir: pathlib.Path, name: str,
                        recorded_digest[:16], actual_digest[:16])
         return CacheLookup(None, library_path)
     try:
-        functions = load_functions(library_path, name, function_names)
+        functions = load_functions(library_path, prefixes or name, function_names)
     except RuntimeError as error:
         logger.warning("cached library %s failed to load (%s); rebuilding",
                        library_path, _first_line(str(error)))
@@ -610,13 +692,17 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
                       cache_dir: str | os.PathLike | None = None,
                       flags: Sequence[str] = ("-O3",),
                       compiler: str | None = None,
-                      codegen_options: Mapping | None = None) -> CompiledLibrary:
+                      codegen_options: Mapping | None = None,
+                      cold_functions: Sequence[casadi.Function] = (),
+                      cold_flags: Sequence[str] = ("-O1",),
+                      c_sources: Mapping[str, str] | None = None) -> CompiledLibrary:
     """Compile CasADi functions to a shared library, using the cache.
 
     Parameters
     ----------
     functions : sequence of casadi.Function, or one casadi.Function
-        Functions to compile; their names must be distinct.
+        Functions to compile (the hot ones, with ``flags``); their names must
+        be distinct.
     name : str
         Library name (a C identifier).
     cache_dir : path-like, optional
@@ -627,6 +713,15 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
         C compiler; see :func:`find_compiler`.
     codegen_options : mapping, optional
         Options for :class:`casadi.CodeGenerator`.
+    cold_functions : sequence of casadi.Function, optional
+        Functions that run rarely (e.g. the outputs evaluated once per
+        sample): generated into a second file ``<name>_cold.c`` compiled with
+        ``cold_flags``, in parallel with the first.
+    cold_flags : sequence of str, default ("-O1",)
+        Compiler flags of the cold file.
+    c_sources : mapping of file name to text, optional
+        Hand-written C files (and the headers they include) built into the
+        same library with ``flags``; they may call the generated functions.
 
     Returns
     -------
@@ -647,27 +742,42 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     -----
     A corrupt cache entry (missing or mismatched checksum, or a library the
     loader rejects) is rebuilt with a warning.  Two processes building the same
-    entry at once both succeed; each loads a complete library.
+    entry at once both succeed; each loads a complete library.  Without
+    ``cold_functions`` and ``c_sources`` the library is one file compiled in
+    one command, exactly as before they existed.
     """
     function_list = _as_function_list(functions)
-    function_names = [function.name() for function in function_list]
+    cold_list = _as_function_list(cold_functions) if len(cold_functions) else []
+    function_names = [function.name() for function in function_list + cold_list]
+    _as_function_list(function_list + cold_list)       # names distinct across both files
     flags = [str(flag) for flag in flags]
+    cold_flags = [str(flag) for flag in cold_flags]
+    c_sources = dict(c_sources or {})
+    cold_name = f"{name}_cold"
 
     start = time.perf_counter()
     source = generate_source(function_list, name,
                              options=dict(codegen_options or {}))
+    cold_source = (generate_source(cold_list, cold_name, options=dict(codegen_options or {}))
+                   if cold_list else None)
     generate_seconds = time.perf_counter() - start
 
     compiler_command = find_compiler(compiler)
+    extra = {}
+    if cold_source is not None:
+        extra.update(cold_source=cold_source, cold_flags=cold_flags)
+    if c_sources:
+        extra["c_sources"] = c_sources
     key = cache_key(source, compiler_command, compiler_version(compiler_command),
-                    flags)
+                    flags, extra)
     root = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry_dir = root.expanduser().resolve() / f"{name}-{key[:16]}"
     entry_dir.mkdir(parents=True, exist_ok=True)
     source_path = entry_dir / f"{name}.c"
+    prefixes = [name] + ([cold_name] if cold_source is not None else [])
 
     start = time.perf_counter()
-    cached = look_up_cached_library(entry_dir, name, function_names)
+    cached = look_up_cached_library(entry_dir, name, function_names, prefixes)
     if cached.functions is not None:
         return CompiledLibrary(
             name=name, path=cached.library_path, source_path=source_path,
@@ -679,18 +789,34 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     start = time.perf_counter()
     write_atomically(source_path, source)
     library_path = _fresh_library_path(entry_dir, name)
-    compile_shared_library(compiler_command, flags, source_path, library_path)
+    unit_seconds: dict[str, float] = {}
+    if cold_source is None and not c_sources:
+        compile_shared_library(compiler_command, flags, source_path, library_path)
+    else:
+        units = [(source_path, flags)]
+        if cold_source is not None:
+            cold_path = entry_dir / f"{cold_name}.c"
+            write_atomically(cold_path, cold_source)
+            units.append((cold_path, cold_flags))
+        for file_name, text in c_sources.items():
+            if os.path.basename(file_name) != file_name:
+                raise ValueError(f"c_sources: {file_name!r} must be a plain file name")
+            write_atomically(entry_dir / file_name, text)
+            if file_name.endswith(".c"):
+                units.append((entry_dir / file_name, flags))
+        unit_seconds = compile_and_link(compiler_command, units, library_path)
     write_checksum_record(_checksum_path(entry_dir, name), library_path)
     compile_seconds = time.perf_counter() - start
     if corrupt_library is not None and corrupt_library != library_path:
         _remove_quietly(corrupt_library)
 
     start = time.perf_counter()
-    loaded = load_functions(library_path, name, function_names)
+    loaded = load_functions(library_path, prefixes, function_names)
     load_seconds = time.perf_counter() - start
     logger.debug("compiled %s in %.3f s (generate %.3f s, load %.3f s)",
                  library_path, compile_seconds, generate_seconds, load_seconds)
     return CompiledLibrary(
         name=name, path=library_path, source_path=source_path, functions=loaded,
         cache_hit=False, generate_seconds=generate_seconds,
-        compile_seconds=compile_seconds, load_seconds=load_seconds, key=key)
+        compile_seconds=compile_seconds, load_seconds=load_seconds, key=key,
+        unit_seconds=unit_seconds)

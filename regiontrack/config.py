@@ -551,11 +551,13 @@ class SanityConfig(_Strict):
 
 class SimulationConfig(_Strict):
     duration: PositiveFloat
-    integrator: Literal["rk4", "cvodes"] = "rk4"
+    #: rk4 (fixed step), cvodes (BDF), dop853 (compiled embedded RK 8(5,3)), auto (dop853, switching
+    #: to CVODES BDF while Hairer's test says stiff); regiontrack run replaces an rk4 certain to diverge by auto
+    integrator: Literal["rk4", "cvodes", "dop853", "auto"] = "rk4"
     step: PositiveFloat = 1e-3          # s, RK4 step
     output_step: PositiveFloat = 0.01   # s, sampling of the saved results
-    rtol: PositiveFloat = 1e-8          # cvodes
-    atol: PositiveFloat = 1e-8          # cvodes
+    rtol: PositiveFloat = 1e-8          # cvodes, dop853, auto
+    atol: PositiveFloat = 1e-8          # cvodes, dop853, auto
     max_num_steps: Annotated[int, Field(gt=0)] = 10_000_000   # cvodes, per output interval
     #: s of simulated time per call into C (default: 1 s for rk4, 5 s for cvodes, whose BDF
     #: history restarts at every chunk)

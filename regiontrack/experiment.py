@@ -16,6 +16,7 @@ import yaml
 
 from . import __version__
 from .config import Config, load_config
+from .dop853 import choose_integrator
 from .metrics import compute_metrics
 from .simulation import Results, Simulator
 from .system import build
@@ -36,6 +37,8 @@ class ExperimentOutput:
     metrics: dict
     out_dir: Path
     figures: list[Path]
+    #: why the integrator differs from the config's (an rk4 certain to diverge runs with auto), or None
+    integrator_note: str | None = None
 
 
 #: files a run owns in its output folder (figures: see plotting.FIGURE_NAMES)
@@ -55,6 +58,10 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
                    cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
     """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
+    A config whose fixed-step RK4 is certain to diverge (eigenvalues of the Jacobian at t = 0,
+    :func:`regiontrack.dop853.choose_integrator`) runs with ``integrator: auto`` instead, and says
+    so in ``integrator_note`` and ``metrics.json``.
+
     The config is validated and built before the folder is touched; then the
     files of an earlier run there are removed, and each file is written to a
     temporary name and renamed.  Results and metrics are written before the
@@ -66,6 +73,9 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
 
         return run_fleet_experiment(config, out_dir, plots=plots, pdf=pdf, cache_dir=cache_dir, progress=progress)
     system = build(config)
+    config, integrator_note = choose_integrator(config, system.closed_loop, system.x0)
+    if integrator_note is not None:
+        system = build(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _clear_previous_run(out_dir)
@@ -77,10 +87,14 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     metrics = compute_metrics(config, results)
     metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
     metrics["regiontrack_version"] = __version__
+    integrator = {"method": config.simulation.integrator, **results.integrator_log}
+    if integrator_note is not None:
+        integrator["chosen_because"] = integrator_note
+    metrics["integrator"] = integrator
     write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2))
     figures = []
     if plots:
         from .plotting import save_figures
 
         figures = save_figures(config, results, system.theta_true, out_dir, pdf=pdf or config.plots.pdf)
-    return ExperimentOutput(config, results, metrics, out_dir, figures)
+    return ExperimentOutput(config, results, metrics, out_dir, figures, integrator_note)

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from .codegen import CompiledLibrary, compile_functions
+from .dop853 import HybridStepper, IntegrationStopped, c_sources, dop853_rhs
 from .kinematics import PITCH_LIMIT
 from .regions import COORDINATES
 from .results import Results
@@ -203,30 +204,42 @@ class Simulator:
         self._reference = ca.Function("eta_o", [law.t], [law.eta_o]).map(self.samples_per_chunk)
 
     # -- compiled functions
-    def functions(self) -> list[ca.Function]:
-        """The functions compiled for this run."""
+    def hot_functions(self) -> list[ca.Function]:
+        """What the integrator calls at every step, compiled at -O3."""
+        system = self.system
+        if self.sim.integrator == "rk4":
+            step = rk4_step(system.closed_loop, system.nx)
+            watch = (system.step_watch(self.sim.sanity.max_speed) if hasattr(system, "step_watch")   # e.g. a fleet
+                     else step_watch(system.nx, self.sim.sanity.max_speed))
+            return [rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
+                                     watch=watch)]
+        funcs = []
+        if self.sim.integrator in ("dop853", "auto"):
+            funcs.append(dop853_rhs(system.closed_loop))
+        if self.sim.integrator in ("cvodes", "auto"):
+            rhs = cvodes_rhs(system)
+            funcs += [rhs, rhs.jacobian()]
+        return funcs
+
+    def cold_functions(self) -> list[ca.Function]:
+        """What runs once per saved sample (the outputs), compiled at -O1 in parallel with the hot file."""
         system = self.system
         # a system may define its own outputs (e.g. regiontrack.fleet's group)
         outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
-        funcs = [system.controller, system.dynamics, system.closed_loop, system.lyapunov,
-                 ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
-        if self.sim.integrator == "rk4":
-            step = rk4_step(system.closed_loop, system.nx)
-            watch = (system.step_watch(self.sim.sanity.max_speed) if hasattr(system, "step_watch")   # e.g. a fleet
-                     else step_watch(system.nx, self.sim.sanity.max_speed))
-            funcs += [step, rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
-                                             watch=watch)]
-        else:
-            rhs = cvodes_rhs(system)
-            funcs += [rhs, rhs.jacobian()]
-        return funcs
+        return [ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
+
+    def functions(self) -> list[ca.Function]:
+        """The functions compiled for this run: only what the run calls in C."""
+        return self.hot_functions() + self.cold_functions()
 
     def compile(self) -> CompiledLibrary:
         if self.library is None:
-            self.library = compile_functions(self.functions(), f"rt_{self.system.config.name}"[:60],
-                                             cache_dir=self.cache_dir)
+            sources = c_sources() if self.sim.integrator in ("dop853", "auto") else None
+            self.library = compile_functions(self.hot_functions(), f"rt_{self.system.config.name}"[:60],
+                                             cache_dir=self.cache_dir, cold_functions=self.cold_functions(),
+                                             c_sources=sources)
         return self.library
 
     # -- running
@@ -245,7 +258,7 @@ class Simulator:
         times = [np.array([0.0])]
         states = [system.x0[None, :]]
         status, message = "completed", ""
-        stepper = self._rk4_chunk if self.sim.integrator == "rk4" else self._cvodes_chunk(library)
+        stepper = self._stepper(library)
         bar = _make_bar(n_samples_total, self.progress, system.config.name)
         start = time.perf_counter()
         done = 0
@@ -262,6 +275,18 @@ class Simulator:
                 self._step_watch = None
                 try:
                     chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
+                except IntegrationStopped as stop:              # inside a chunk (DOP853's per-step checks)
+                    take = min(len(stop.rows), n_samples_total - done)
+                    bad_row, reason = self._first_divergent(stop.rows[:take])
+                    take = take if bad_row is None else bad_row
+                    times.append(stop.rows[:take, -1])
+                    states.append(stop.rows[:take, :-1])
+                    status, message = stop.status, stop.message
+                    if bad_row is not None:
+                        status = "diverged"
+                        message = (f"simulation diverged at t = {stop.rows[bad_row, -1]:.6g} s: {reason}. "
+                                   + _advice(self.sim))
+                    break
                 except RuntimeError as exc:
                     if interrupt.requested:                     # Ctrl-C seen inside CasADi's integrator
                         raise KeyboardInterrupt from None
@@ -309,9 +334,21 @@ class Simulator:
         results = Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
                           status=status, message=message, timings=timings, inside=inside,
                           entry_tolerance=tol)
+        if isinstance(stepper, HybridStepper):
+            results.integrator_log = stepper.report()
         if raise_on_divergence and status in ("diverged", "failed"):
             raise DivergenceError(message, results)
         return results
+
+    def _stepper(self, library: CompiledLibrary):
+        """``stepper(xt) -> rows``: the next chunk of samples of [x; t] with the configured integrator."""
+        if self.sim.integrator == "rk4":
+            return self._rk4_chunk
+        if self.sim.integrator == "cvodes":
+            return self._cvodes_chunk(library)
+        return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk,
+                             state_names(self.system),
+                             n_samples=int(round(self.sim.duration / self.sim.output_step)))
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""

@@ -12,6 +12,7 @@ import yaml
 
 import regiontrack as rt
 from regiontrack.cli import main
+from regiontrack.simulation import Simulator
 
 from conftest import CONFIGS, config_dict
 
@@ -57,7 +58,8 @@ def test_run_writes_results_metrics_config_and_figures(tmp_path, cache_dir):
 
 
 def test_a_diverging_run_exits_1_and_keeps_its_results(tmp_path, cache_dir):
-    cfg = config_dict("paper_cube", integrator="rk4", step=1e-4, output_step=1e-3, duration=0.2)
+    cfg = config_dict("cube", duration=3.0)
+    cfg["simulation"]["sanity"] = {"max_position_error": 10.0, "max_speed": 0.5, "max_parameter": 1e8}
     out = tmp_path / "div"
     proc = _cli("run", _write(tmp_path, cfg), "--out", out, "--no-plots", "--quiet")
     assert proc.returncode == 1
@@ -178,7 +180,8 @@ def test_a_failed_rerun_never_mixes_two_runs_in_one_folder(tmp_path, cache_dir):
     assert main(["run", str(_write(tmp_path, bad_cfg, "bad.yaml")), "--out", str(out), "--quiet"]) == 2
     assert (out / "config.resolved.yaml").read_text() == before
     # a run that diverges at once replaces every file of the old run (no stale figures left)
-    div = config_dict("paper_cube", integrator="rk4", step=1e-3, output_step=1e-3, duration=0.5)
+    div = config_dict("cube", duration=1.0)
+    div["simulation"]["sanity"] = {"max_position_error": 1.0, "max_speed": 1e3, "max_parameter": 1e8}
     assert main(["run", str(_write(tmp_path, div, "div.yaml")), "--out", str(out), "--quiet"]) == 1
     assert str(np.load(out / "results.npz")["status"]) == "diverged"
     assert not (out / "errors.png").exists()
@@ -207,3 +210,17 @@ def test_yaml_with_a_key_given_twice_or_empty_is_rejected(tmp_path, capsys):
     typo = _write(tmp_path, _bad(lambda c: c["regions"][0].update(type="boxx")))
     assert main(["validate", str(typo)]) == 2
     assert "'boxx'" in capsys.readouterr().err
+
+
+def test_an_rk4_config_certain_to_diverge_runs_with_auto_and_says_so(tmp_path, cache_dir):
+    """paper_cube at h = 1 ms: the t = 0 Jacobian has lambda = -1.6e5, |R(h lambda)| ~ 3e7 per step."""
+    cfg = config_dict("paper_cube", integrator="rk4", step=1e-3, output_step=1e-3, duration=0.01)
+    out = tmp_path / "auto"
+    proc = _cli("run", _write(tmp_path, cfg), "--out", out, "--no-plots", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "certain to diverge" in proc.stderr and "integrator: auto" in proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "completed" and metrics["integrator"]["method"] == "auto"
+    assert "eigenvalue" in metrics["integrator"]["chosen_because"]
+    assert metrics["integrator"]["dop853"]["accepted_steps"] > 0
+    assert yaml.safe_load((out / "config.resolved.yaml").read_text())["simulation"]["integrator"] == "auto"

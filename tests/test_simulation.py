@@ -7,6 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import regiontrack as rt
+from regiontrack.codegen import compile_functions
 from regiontrack.metrics import compute_metrics
 from regiontrack.simulation import Simulator, output_function, rk4_step
 
@@ -18,6 +19,10 @@ def cube(cache_dir):
     system = rt.build(config_dict("cube"))
     simulator = Simulator(system, cache_dir=cache_dir, progress=False)
     simulator.compile()
+    # the run compiles only what it calls in C; the building blocks are compiled here to check them too
+    blocks = compile_functions([system.controller, system.dynamics, system.closed_loop, system.lyapunov,
+                                rk4_step(system.closed_loop, system.nx)], "rt_cube_blocks", cache_dir=cache_dir)
+    simulator.compiled = {**simulator.library.functions, **blocks.functions}
     return system, simulator
 
 
@@ -31,7 +36,7 @@ def _random_states(system, n, rng):
 
 def test_compiled_functions_match_the_casadi_virtual_machine(cube):
     system, simulator = cube
-    lib = simulator.library
+    lib = simulator.compiled
     rng = np.random.default_rng(1)
     step_vm = rk4_step(system.closed_loop, system.nx)
     outputs_vm = output_function(system)
@@ -192,7 +197,7 @@ def test_a_sanity_bound_stops_the_run_with_its_name(cache_dir):
 
 def test_compiled_controller_plant_and_rhs_match_the_virtual_machine(cube):
     system, simulator = cube
-    lib = simulator.library
+    lib = simulator.compiled
     rng = np.random.default_rng(7)
     for x in _random_states(system, 25, rng):
         t = rng.uniform(0, 65)

@@ -1,0 +1,322 @@
+"""Compiled DOP853 and the explicit-to-implicit switch (``simulation.integrator: dop853 | auto``).
+
+The integrator driver is hand-written C (``regiontrack/csrc/dop853.c``: Dormand-Prince 8(5,3) with
+Hairer's error estimate, dense output and stiffness test) built into the run's library next to the
+CasADi-generated right-hand side ``regiontrack_rhs`` (the closed loop), so a chunk of the run is one
+call into C.  With ``auto`` the run starts with DOP853; when Hairer's test says the problem is stiff
+(15 steps with h |lambda| > 6.1) the rest of the chunk goes to CVODES BDF with the compiled analytic
+Jacobian (as ``integrator: cvodes``), and at the start of every later chunk a short DOP853 probe
+checks whether the stiffness is gone, switching back if so.  Every switch, with its time and reason,
+and the step counts of each method end up in ``metrics.json`` (``integrator``).
+
+:func:`rk4_stability` estimates from the eigenvalues of the Jacobian at t = 0 whether fixed-step RK4
+at the configured step is certain to blow up; :func:`choose_integrator` then picks ``auto``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import dataclass
+from importlib import resources
+
+import casadi as ca
+import numpy as np
+
+from .kinematics import PITCH_LIMIT
+
+__all__ = ["C_SOURCES", "Dop853", "HybridStepper", "IntegrationStopped", "Rk4Stability", "choose_integrator",
+           "dop853_rhs", "c_sources", "rk4_stability"]
+
+#: the hand-written C files of the driver (package data)
+C_SOURCES = ("dop853.h", "dop853_tableau.h", "dop853.c")
+RHS_NAME = "regiontrack_rhs"
+
+#: Hairer's dop853 step-size controller constants
+SAFETY, FAC_MIN, FAC_MAX = 0.9, 0.333, 6.0
+#: a DOP853 probe that runs this many steps without a stiff verdict means "not stiff any more"
+PROBE_STEPS = 400
+
+_STATUS_NAMES = {0: "done", 1: "stiff", 2: "not finite", 3: "pitch", 4: "speed", 5: "step too small",
+                 6: "max steps", 7: "bad input"}
+
+
+def c_sources() -> dict[str, str]:
+    """File name -> text of the driver's C sources, for :func:`codegen.compile_functions`."""
+    folder = resources.files("regiontrack") / "csrc"
+    return {name: (folder / name).read_text() for name in C_SOURCES}
+
+
+def dop853_rhs(closed_loop: ca.Function) -> ca.Function:
+    """The closed loop renamed ``regiontrack_rhs`` (the symbol the C driver calls), inputs unchanged."""
+    args = [ca.SX.sym(closed_loop.name_in(i), closed_loop.sparsity_in(i)) for i in range(closed_loop.n_in())]
+    return ca.Function(RHS_NAME, args, [closed_loop(*args)], closed_loop.name_in(), ["xdot"])
+
+
+class _Config(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_longlong), ("rtol", ctypes.c_double), ("atol", ctypes.c_double),
+                ("h_max", ctypes.c_double), ("safety", ctypes.c_double), ("fac_min", ctypes.c_double),
+                ("fac_max", ctypes.c_double), ("max_steps", ctypes.c_longlong),
+                ("stiff_test_every", ctypes.c_longlong), ("stop_when_stiff", ctypes.c_longlong),
+                ("max_speed", ctypes.c_double), ("speed_first", ctypes.c_longlong),
+                ("speed_count", ctypes.c_longlong), ("cos_pitch_limit", ctypes.c_double),
+                ("pitch_index", ctypes.c_longlong)]
+
+
+class _State(ctypes.Structure):
+    _fields_ = [("t", ctypes.c_double), ("h", ctypes.c_double), ("facold", ctypes.c_double),
+                ("h_lambda", ctypes.c_double), ("stiff_count", ctypes.c_longlong),
+                ("non_stiff_count", ctypes.c_longlong), ("n_accepted", ctypes.c_longlong),
+                ("n_rejected", ctypes.c_longlong), ("n_rhs", ctypes.c_longlong),
+                ("n_stiff_detections", ctypes.c_longlong), ("status", ctypes.c_longlong),
+                ("n_out", ctypes.c_longlong), ("bad_index", ctypes.c_longlong), ("bad_value", ctypes.c_double)]
+
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+class Dop853:
+    """``rt_dop853_run`` of a compiled library, on NumPy arrays.
+
+    Parameters
+    ----------
+    library_path : path of the shared library holding the driver and ``regiontrack_rhs``
+    nx : number of states
+    rtol, atol : error control
+    max_speed : sanity bound on |v| (states 6..11), checked at every accepted step
+    stop_when_stiff : return at the first stiffness detection (``auto``) or only count them (``dop853``)
+    speed_states : (first, end) of the states bounded by ``max_speed`` (default v = x[6:12])
+    pitch_index : the state checked against the Euler singularity (default theta = x[4]); -1: none
+    """
+
+    def __init__(self, library_path, nx: int, rtol: float, atol: float, max_speed: float,
+                 stop_when_stiff: bool, max_steps: int = 10_000_000, speed_states=(6, 12), pitch_index: int = 4):
+        self._lib = ctypes.CDLL(str(library_path))
+        self._run = self._lib.rt_dop853_run
+        self._run.restype = ctypes.c_int
+        self._run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
+                              ctypes.c_longlong, _DOUBLE_P]
+        self.nx = nx
+        self.config = _Config(n=nx, rtol=rtol, atol=atol, h_max=0.0, safety=SAFETY, fac_min=FAC_MIN,
+                              fac_max=FAC_MAX, max_steps=max_steps, stiff_test_every=1,
+                              stop_when_stiff=int(stop_when_stiff), max_speed=max_speed,
+                              speed_first=speed_states[0], speed_count=speed_states[1] - speed_states[0],
+                              cos_pitch_limit=math.cos(PITCH_LIMIT), pitch_index=pitch_index)
+        self.state = _State(t=0.0, h=0.0, facold=1e-4)
+
+    def restart(self, t: float) -> None:
+        """Forget the step size and stiffness history (after a switch from another method)."""
+        counts = {k: getattr(self.state, k) for k in ("n_accepted", "n_rejected", "n_rhs", "n_stiff_detections")}
+        self.state = _State(t=t, h=0.0, facold=1e-4, **counts)
+
+    def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, max_steps: int | None = None):
+        """Integrate from ``state.t`` over ``grid``; returns (rows written, x at state.t, status)."""
+        x = np.ascontiguousarray(x, dtype=float).copy()
+        grid = np.ascontiguousarray(grid, dtype=float)
+        out = np.zeros((len(grid), self.nx))
+        config = self.config
+        if max_steps is not None:
+            config = _Config.from_buffer_copy(self.config)
+            config.max_steps = max_steps
+        p_ptr = None if p is None else np.ascontiguousarray(p, dtype=float).ctypes.data_as(_DOUBLE_P)
+        status = self._run(ctypes.byref(config), ctypes.byref(self.state), x.ctypes.data_as(_DOUBLE_P), p_ptr,
+                           grid.ctypes.data_as(_DOUBLE_P), len(grid), out.ctypes.data_as(_DOUBLE_P))
+        return out[:self.state.n_out], x, status
+
+
+class IntegrationStopped(Exception):
+    """A stepper stopped inside a chunk: ``rows`` (samples of [x; t]) were computed before it."""
+
+    def __init__(self, rows: np.ndarray, status: str, message: str):
+        super().__init__(message)
+        self.rows, self.status, self.message = rows, status, message
+
+
+@dataclass
+class Switch:
+    t: float
+    to: str
+    reason: str
+
+
+class HybridStepper:
+    """One chunk of samples per call, with DOP853 in C and (for ``auto``) CVODES BDF when stiff.
+
+    ``stepper(xt) -> rows`` has the interface of the other steppers of
+    :class:`regiontrack.simulation.Simulator`: ``xt = [x; t]`` at a sample, ``rows`` the next
+    ``samples_per_chunk`` samples of [x; t].  ``layout`` (``speed_states``, ``pitch_index``) goes
+    to :class:`Dop853` for states that are not regiontrack's [eta; v; theta_hat].
+    """
+
+    def __init__(self, library, sim, nx: int, samples_per_chunk: int, names: list[str], p=None,
+                 n_samples: int | None = None, **layout):
+        self.sim, self.nx, self.names, self.p = sim, nx, names, p
+        self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
+        self.samples_per_chunk = samples_per_chunk
+        self.switching = sim.integrator == "auto"
+        self.dop = Dop853(library.path, nx, sim.rtol, sim.atol, sim.sanity.max_speed,
+                          stop_when_stiff=self.switching, **layout)
+        self.method = "dop853"
+        self.switches: list[Switch] = []
+        self.bdf_steps = 0
+        self.bdf_rhs = 0
+        self.bdf_jacobians = 0
+        self.probes = 0
+        self._dae = library["cvodes_rhs"] if self.switching else None
+
+    # -- one chunk
+    def __call__(self, xt: np.ndarray) -> np.ndarray:
+        t0, x = float(xt[-1]), np.array(xt[:-1], dtype=float)
+        first = int(round(t0 / self.sim.output_step))          # index of the sample at t0
+        count = self.samples_per_chunk
+        if self.n_samples is not None:
+            count = max(1, min(count, self.n_samples - first))
+        grid = t0 + self.sim.output_step * np.arange(1, count + 1)
+        rows: list[np.ndarray] = []
+        done = 0
+        if self.method == "bdf":
+            # is the stiffness gone? a short DOP853 probe with Hairer's test decides
+            self.probes += 1
+            self.dop.restart(t0)
+            x, done = self._dop(x, grid, rows, done, probe=True)
+        while done < len(grid):
+            if self.method == "dop853":
+                x, done = self._dop(x, grid, rows, done, probe=False)
+            else:
+                x, done = self._bdf(x, grid, rows, done)
+        return np.vstack(rows)
+
+    def _dop(self, x, grid, rows, done, probe: bool):
+        before, t_before = self.dop.state.n_accepted, self.dop.state.t
+        written, x, status = self.dop.run(x, grid[done:], self.p, max_steps=PROBE_STEPS if probe else None)
+        if len(written):
+            rows.append(np.column_stack([written, grid[done:done + len(written)]]))
+        done += len(written)
+        t = self.dop.state.t
+        if status == 1:                                         # stiff
+            if not probe:
+                self.switches.append(Switch(t, "bdf", (
+                    f"Hairer's stiffness test: h |lambda| = {self.dop.state.h_lambda:.3g} > 6.1 on 15 accepted "
+                    f"steps (h = {self.dop.state.h:.3g} s)")))
+            self.method = "bdf"
+        elif probe and status in (0, 6):                        # the budget or the chunk ran out, never stiff
+            self.switches.append(Switch(t_before, "dop853", (
+                f"stiffness gone: {self.dop.state.n_accepted - before} DOP853 steps without a stiff verdict "
+                f"(last h |lambda| = {self.dop.state.h_lambda:.3g})")))
+            self.method = "dop853"
+        elif status != 0:
+            self._stop(rows, status, t, x)
+        return x, done
+
+    def _stop(self, rows, status, t, x):
+        names = self.names
+        i, value = int(self.dop.state.bad_index), float(self.dop.state.bad_value)
+        kept = np.vstack(rows) if rows else np.zeros((0, self.nx + 1))
+        if status == 2:
+            reason = f"{names[i]} became {value} (not finite)"
+        elif status == 3:
+            reason = (f"eta[4] (theta) = {value:.6g} rad reached the Euler-angle singularity "
+                      "(|cos theta| < 1e-3), where J2(eta) is singular")
+        elif status == 4:
+            reason = f"{names[i]} = {value:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
+        else:
+            raise IntegrationStopped(kept, "failed", (
+                f"the dop853 integrator stopped at t = {t:.6g} s: {_STATUS_NAMES.get(status, status)} "
+                f"(step size {self.dop.state.h:.3g} s). Try looser simulation.rtol/atol (now "
+                f"{self.sim.rtol:g}/{self.sim.atol:g}) or integrator: auto"))
+        raise IntegrationStopped(kept, "diverged", (
+            f"simulation diverged at t = {t:.6g} s (checked at every DOP853 step): {reason}. "
+            f"Try tighter simulation.rtol/atol (now {self.sim.rtol:g}/{self.sim.atol:g})"))
+
+    def _bdf(self, x, grid, rows, done):
+        t_start = self.dop.state.t
+        rest = grid[done:]
+        integrator = ca.integrator(
+            "bdf", "cvodes", self._dae, 0.0, rest - t_start,
+            {"abstol": self.sim.atol, "reltol": self.sim.rtol, "max_num_steps": self.sim.max_num_steps,
+             "linear_solver": "csparse", "newton_scheme": "direct"})
+        old = np.seterr(all="ignore")
+        try:
+            xf = np.array(integrator(x0=x, p=t_start)["xf"]).T
+        finally:
+            np.seterr(**old)
+        stats = integrator.stats()
+        self.bdf_steps += int(stats.get("nsteps", 0))
+        self.bdf_rhs += int(stats.get("nfevals", 0))
+        self.bdf_jacobians += int(stats.get("nlinsetups", 0))
+        rows.append(np.column_stack([xf, rest]))
+        self.dop.state.t = float(rest[-1])
+        return xf[-1].copy(), len(grid)
+
+    # -- the record for metrics.json
+    def report(self) -> dict:
+        s = self.dop.state
+        report = {
+            "method": self.sim.integrator,
+            "dop853": {"accepted_steps": int(s.n_accepted), "rejected_steps": int(s.n_rejected),
+                       "rhs_evaluations": int(s.n_rhs), "stiffness_detections": int(s.n_stiff_detections)},
+            "switches": [{"t_s": sw.t, "to": sw.to, "reason": sw.reason} for sw in self.switches],
+        }
+        if self.switching:
+            report["bdf"] = {"steps": self.bdf_steps, "rhs_evaluations": self.bdf_rhs,
+                             "jacobian_setups": self.bdf_jacobians, "stiffness_probes": self.probes}
+        return report
+
+
+# ----------------------------------------------------------------------------- RK4 stability at t = 0
+def rk4_amplification(z: np.ndarray) -> np.ndarray:
+    """|R(z)| of classical RK4, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24."""
+    return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+@dataclass
+class Rk4Stability:
+    unstable: bool
+    eigenvalue: complex      # the mode RK4 amplifies most relative to the exact flow
+    amplification: float     # |R(h lambda)| of that mode
+    exact: float             # |exp(h lambda)|, the exact growth per step
+    step: float
+
+    def describe(self) -> str:
+        lam = self.eigenvalue
+        return (f"at t = 0 the closed loop's Jacobian has eigenvalue {lam.real:.3g}{lam.imag:+.3g}j 1/s; "
+                f"fixed-step RK4 at simulation.step = {self.step:g} s multiplies that mode by "
+                f"|R(h lambda)| = {self.amplification:.3g} per step (exact flow: {self.exact:.3g})")
+
+
+def rk4_stability(closed_loop: ca.Function, x0: np.ndarray, step: float, p=None) -> Rk4Stability:
+    """Is fixed-step RK4 at ``step`` certain to diverge from ``x0``?
+
+    A mode lambda of the Jacobian d closed_loop / dx at (0, x0) is amplified per step by
+    |R(h lambda)| and by |exp(h lambda)| in the exact flow; RK4 is unstable when some mode
+    grows numerically (|R| > 1) and at least ten times faster than the exact flow per step,
+    i.e. the growth is an artefact of the step, not of the dynamics.
+    """
+    t = ca.SX.sym("t")
+    x = ca.SX.sym("x", closed_loop.sparsity_in(1))
+    args = [t, x] + ([p] if closed_loop.n_in() > 2 else [])
+    jac = ca.Function("rk4_check_jacobian", [t, x], [ca.jacobian(closed_loop(*args), x)])
+    with np.errstate(all="ignore"):
+        a = np.array(jac(0.0, x0))
+        lam = np.linalg.eigvals(a) if np.all(np.isfinite(a)) else np.array([np.inf + 0j])
+        z = step * lam
+        amp = rk4_amplification(z)
+        exact = np.exp(np.clip(z.real, -700, 700))
+        ratio = amp / np.maximum(exact, 1e-300)
+    worst = int(np.nanargmax(np.where(np.isfinite(ratio), ratio, np.inf)))
+    unstable = bool(amp[worst] > 1 and ratio[worst] > 10) or not np.isfinite(amp[worst])
+    return Rk4Stability(unstable, complex(lam[worst]), float(amp[worst]), float(exact[worst]), step)
+
+
+def choose_integrator(config, closed_loop: ca.Function, x0: np.ndarray):
+    """(config to run, note or None): an RK4 config certain to diverge runs with ``auto`` instead."""
+    sim = config.simulation
+    if sim.integrator != "rk4":
+        return config, None
+    check = rk4_stability(closed_loop, x0, sim.step)
+    if not check.unstable:
+        return config, None
+    note = (f"simulation.integrator: rk4 is certain to diverge here ({check.describe()}); "
+            "running with integrator: auto (DOP853, switching to CVODES BDF when stiff) instead")
+    new_sim = sim.model_copy(update={"integrator": "auto", "chunk": max(sim.chunk, 5.0)})
+    return config.model_copy(update={"simulation": new_sim}), note

@@ -1,0 +1,205 @@
+"""The compiled DOP853 driver, its stiffness switch and the RK4 stability check, against independent oracles."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import regiontrack as rt
+from regiontrack.codegen import compile_functions
+from regiontrack.dop853 import Dop853, HybridStepper, c_sources, dop853_rhs, rk4_amplification, rk4_stability
+from regiontrack.simulation import Simulator
+
+from conftest import config_dict
+
+
+def _library(rhs: ca.Function, name: str, cache_dir, with_cvodes=False):
+    """A library with the driver and ``rhs`` (t, x) as regiontrack_rhs (+ its CVODES form)."""
+    funcs = [dop853_rhs(rhs)]
+    if with_cvodes:
+        t, x, p = ca.SX.sym("t"), ca.SX.sym("x", rhs.size1_in(1)), ca.SX.sym("p")
+        e = ca.SX(0, 1)
+        dae = ca.Function("cvodes_rhs", [t, x, e, p, e], [rhs(t + p, x), e, e, e], ca.dyn_in(), ca.dyn_out())
+        funcs += [dae, dae.jacobian()]
+    return compile_functions(funcs, name, cache_dir=cache_dir, c_sources=c_sources())
+
+
+def _function(name, n, expr):
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", n)
+    return ca.Function(name, [t, x], [expr(t, x)])
+
+
+@pytest.fixture(scope="module")
+def arenstorf(cache_dir):
+    """The restricted three-body problem of Hairer, Norsett & Wanner I, II.0 (a periodic orbit)."""
+    mu = 0.012277471
+
+    def f(t, y):
+        mu_ = 1 - mu
+        d1 = ((y[0] + mu) ** 2 + y[1] ** 2) ** 1.5
+        d2 = ((y[0] - mu_) ** 2 + y[1] ** 2) ** 1.5
+        return ca.vertcat(y[2], y[3], y[0] + 2 * y[3] - mu_ * (y[0] + mu) / d1 - mu * (y[0] - mu_) / d2,
+                          y[1] - 2 * y[2] - mu_ * y[1] / d1 - mu * y[1] / d2)
+
+    lib = _library(_function("arenstorf", 4, f), "rt_test_arenstorf", cache_dir)
+    y0 = np.array([0.994, 0.0, 0.0, -2.00158510637908252240537862224])
+    period = 17.0652165601579625588917206249
+    return lib, y0, period, mu
+
+
+def _np_arenstorf(y, mu):
+    mu_ = 1 - mu
+    d1 = ((y[0] + mu) ** 2 + y[1] ** 2) ** 1.5
+    d2 = ((y[0] - mu_) ** 2 + y[1] ** 2) ** 1.5
+    return np.array([y[2], y[3], y[0] + 2 * y[3] - mu_ * (y[0] + mu) / d1 - mu * (y[0] - mu_) / d2,
+                     y[1] - 2 * y[2] - mu_ * y[1] / d1 - mu * y[1] / d2])
+
+
+def _driver(lib, n, rtol, atol=None, stop_when_stiff=False, **kw):
+    return Dop853(lib.path, n, rtol, atol if atol is not None else rtol, 1e300, stop_when_stiff,
+                  speed_states=(0, 0), pitch_index=-1, **kw)
+
+
+def test_the_orbit_closes_and_the_error_follows_the_tolerance(arenstorf):
+    """Arenstorf's orbit returns to y0 after one period: the end error shrinks with rtol (8th order)."""
+    lib, y0, period, _ = arenstorf
+    errors, steps = [], []
+    for tol in (1e-7, 1e-10, 1e-13):
+        d = _driver(lib, 4, tol)
+        _, x, status = d.run(y0, np.array([period]))
+        assert status == 0 and d.state.t == period
+        errors.append(np.abs(x - y0).max())
+        steps.append(d.state.n_accepted)
+    assert errors[2] < 1e-8 and errors[1] < errors[0] / 30 and errors[2] < errors[1] / 30
+    # Hairer reports 1e2..1e3 steps for this orbit over this range of tolerances (Fig. II.4.2 / dop853)
+    assert 50 < steps[0] < steps[1] < steps[2] < 2000
+
+
+def test_dense_output_matches_an_independent_dop853_on_the_grid(arenstorf):
+    """Values between steps (Hairer's 7th-order interpolant) against scipy's DOP853 at rtol 1e-13."""
+    lib, y0, period, mu = arenstorf
+    grid = np.linspace(0.1, period, 1000)
+    d = _driver(lib, 4, 1e-11)
+    rows, x, status = d.run(y0, grid)
+    assert status == 0 and rows.shape == (1000, 4) and d.state.n_accepted < 300  # most grid times are interpolated
+    ref = solve_ivp(lambda t, y: _np_arenstorf(y, mu), (0, period), y0, method="DOP853", rtol=1e-13, atol=1e-13,
+                    t_eval=grid).y.T
+    assert np.abs(rows - ref).max() < 1e-6
+    np.testing.assert_array_equal(rows[-1], x)                                       # the last grid time is a step end
+
+
+def test_hairers_test_flags_a_stiff_problem_and_not_a_non_stiff_one(cache_dir):
+    """y' = -1e6 (y - cos t) is stiff at any accurate step; the orbit above is not (no detection)."""
+    lib = _library(_function("stiff_linear", 1, lambda t, x: -1e6 * (x - ca.cos(t))), "rt_test_stiff", cache_dir)
+    d = _driver(lib, 1, 1e-6, stop_when_stiff=True)
+    _, x, status = d.run(np.array([0.0]), np.array([1.0]))
+    assert status == 1 and d.state.t < 1e-3 and d.state.h_lambda > 6.1
+    assert abs(x[0] - np.cos(d.state.t)) < 1e-5                                     # accurate when it stops
+    # counting only: integrates to the end, with the detections counted
+    d = _driver(lib, 1, 1e-6, stop_when_stiff=False)
+    _, x, status = d.run(np.array([0.0]), np.array([0.1]))
+    assert status == 0 and d.state.n_stiff_detections > 0 and abs(x[0] - np.cos(0.1)) < 1e-5
+
+
+def test_the_orbit_is_not_called_stiff(arenstorf):
+    lib, y0, period, _ = arenstorf
+    d = _driver(lib, 4, 1e-10, stop_when_stiff=True)
+    assert d.run(y0, np.array([3 * period]))[2] == 0 and d.state.n_stiff_detections == 0
+
+
+def test_per_step_sanity_checks_stop_with_time_and_cause(cache_dir):
+    """x_i' = x_i from 1: |x| = e^t passes 100 at t = ln 100; theta' = cos theta: cos theta = 1 / cosh t."""
+    def grow(t, x):
+        return ca.vertcat(x[:4], ca.cos(x[4]), x[5:])
+    lib = _library(_function("grow", 12, grow), "rt_test_grow", cache_dir)
+    x0 = np.ones(12)
+    x0[4] = 0.0
+    d = Dop853(lib.path, 12, 1e-10, 1e-10, 100.0, False)
+    _, x, status = d.run(x0, np.array([10.0]))
+    assert status == 4 and d.state.bad_index == 6 and d.state.bad_value > 100
+    assert np.log(100) < d.state.t < np.log(100) + 0.5 and np.isclose(x[6], np.exp(d.state.t), rtol=1e-8)
+    d = Dop853(lib.path, 12, 1e-10, 1e-10, 1e300, False)
+    _, x, status = d.run(x0, np.array([10.0]))
+    assert status == 3 and d.state.bad_index == 4 and abs(np.cos(x[4])) < 1e-3
+    assert np.arccosh(1e3) < d.state.t < np.arccosh(1e3) + 0.5                      # the first step past it
+    blow = _library(_function("blow", 1, lambda t, x: x ** 2), "rt_test_blow", cache_dir)   # x = 1 / (1 - t)
+    d = _driver(blow, 1, 1e-8)
+    _, x, status = d.run(np.array([1.0]), np.array([2.0]))
+    assert status in (2, 5) and d.state.t < 1.0 + 1e-6                                     # not finite / step too small
+
+
+def test_auto_switches_to_bdf_when_stiff_and_back_when_the_stiffness_is_gone(cache_dir):
+    """y' = -lambda(t) (y - sin t), lambda from 1e5 down to 1 near t = 1: BDF while stiff, DOP853 after."""
+    def lam(t):
+        return 1 + 0.5e5 * (1 - ca.tanh(20 * (t - 1)))
+    lib = _library(_function("fading", 1, lambda t, x: -lam(t) * (x - ca.sin(t))), "rt_test_fading", cache_dir,
+                   with_cvodes=True)
+    sim = SimpleNamespace(integrator="auto", rtol=1e-9, atol=1e-9, output_step=0.01, max_num_steps=100000,
+                          sanity=SimpleNamespace(max_speed=1e300))
+    stepper = HybridStepper(lib, sim, 1, 50, ["y"], speed_states=(0, 0), pitch_index=-1)
+    xt, rows = np.array([0.0, 0.0]), []
+    for _ in range(6):                                            # 3 s in chunks of 0.5 s
+        chunk = stepper(xt)
+        rows.append(chunk)
+        xt = chunk[-1]
+    rows = np.vstack(rows)
+    assert rows.shape == (300, 2) and np.allclose(rows[:, -1], 0.01 * np.arange(1, 301))
+    report = stepper.report()
+    json.dumps(report)
+    to = [s["to"] for s in report["switches"]]
+    assert to[:2] == ["bdf", "dop853"], report
+    assert report["switches"][0]["t_s"] < 0.01 and 1.0 < report["switches"][1]["t_s"] < 2.0
+    assert report["bdf"]["steps"] > 0 and report["dop853"]["accepted_steps"] > 0
+    ref = solve_ivp(lambda t, y: -(1 + 0.5e5 * (1 - np.tanh(20 * (t - 1)))) * (y - np.sin(t)), (0, 3), [0.0],
+                    method="Radau", rtol=1e-12, atol=1e-12, t_eval=rows[:, -1]).y[0]
+    assert np.abs(rows[:, 0] - ref).max() < 1e-6
+
+
+def test_rk4_stability_at_t0_matches_what_rk4_does():
+    """|R(h lambda)| of RK4 against the growth of an actual RK4 run on x' = lambda x."""
+    def run_rk4(lam, h, steps=200):
+        x = 1.0
+        for _ in range(steps):
+            k1 = lam * x
+            k2 = lam * (x + h / 2 * k1)
+            k3 = lam * (x + h / 2 * k2)
+            k4 = lam * (x + h * k3)
+            x += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return abs(x)
+
+    for lam, unstable in ((-3000.0, True), (-2000.0, False), (5.0, False), (-1e5, True)):
+        f = _function("lin", 2, lambda t, x: ca.vertcat(lam * x[0], -x[1]))
+        check = rk4_stability(f, np.array([1.0, 1.0]), 1e-3)
+        assert check.unstable == unstable, (lam, check)
+        assert not run_rk4(lam, 1e-3) < 1e6 if unstable else run_rk4(lam, 1e-3) < 10   # (nan: overflowed)
+        assert rk4_amplification(np.array([lam * 1e-3]))[0] == pytest.approx(
+            abs(1 + lam * 1e-3 + (lam * 1e-3) ** 2 / 2 + (lam * 1e-3) ** 3 / 6 + (lam * 1e-3) ** 4 / 24))
+
+
+def test_the_paper_cube_start_agrees_across_methods(cache_dir):
+    """The first 1.5 ms of the literal gains: auto (DOP853, then BDF once stiff) against DOP853 throughout.
+
+    Past the switch the two are independent methods (BDF vs stability-limited explicit steps); CVODES
+    from t = 0 would take ~10 s here (its 1e6 steps of the first millisecond) and is itself ~1e-5 off
+    (benchmarks/results/stiff.md), so the full comparison lives in benchmarks/stiff.py.
+    """
+    results = {}
+    for method in ("auto", "dop853"):
+        cfg = config_dict("paper_cube", integrator=method, duration=0.0015, output_step=0.0005, rtol=1e-10,
+                          atol=1e-10)
+        results[method] = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    auto, dop = results["auto"], results["dop853"]
+    for r in (auto, dop):
+        assert r.status == "completed" and np.allclose(r.t, 0.0005 * np.arange(4), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(auto.eta, dop.eta, atol=1e-7)
+    np.testing.assert_allclose(auto.theta_hat, dop.theta_hat, rtol=1e-5)
+    log = auto.integrator_log
+    assert log["method"] == "auto" and log["dop853"]["accepted_steps"] > 1000 and log["bdf"]["steps"] > 0
+    assert [s["to"] for s in log["switches"]] == ["bdf"] and 1e-5 < log["switches"][0]["t_s"] < 1.5e-3
+    assert "stiffness" in log["switches"][0]["reason"]
+    assert dop.integrator_log["dop853"]["stiffness_detections"] > 0 and dop.integrator_log["switches"] == []
