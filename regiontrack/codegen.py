@@ -123,9 +123,10 @@ class CompiledLibrary:
     key : str
         Full hexadecimal cache key.
     unit_seconds : dict of str to float
-        Compiler wall time per C file when the library has several (they are
-        compiled in parallel, so ``compile_seconds`` is about their maximum
-        plus the link); empty for a one-file library or a cache hit.
+        CPU time of the compiler per C file when the library has several
+        (they are compiled in parallel, so on idle cores ``compile_seconds``
+        is about their maximum plus the link); empty for a one-file library
+        or a cache hit.
     """
 
     name: str
@@ -465,7 +466,7 @@ def compile_and_link(compiler_command: Sequence[str],
     Returns
     -------
     dict of str to float
-        Wall time of each compiler process, keyed by source file name.
+        CPU time (user + system) of each compiler process, keyed by source file name.
 
     Raises
     ------
@@ -483,21 +484,27 @@ def compile_and_link(compiler_command: Sequence[str],
             objects.append(pathlib.Path(obj))
             command = [*compiler_command, *unit_flags, "-fPIC", "-I", str(source_path.parent),
                        "-c", "-o", obj, str(source_path)]
+            diagnostics = tempfile.TemporaryFile(mode="w+")   # not a pipe: no deadlock on long output
             try:
-                process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                           text=True)
+                process = subprocess.Popen(command, stdout=diagnostics, stderr=subprocess.STDOUT, text=True)
             except OSError as error:
                 raise CompilationError(
                     f"could not run the C compiler {command[0]!r}: {error}\nsource: {source_path}",
                     command=command, stderr=str(error), source_path=source_path) from error
-            running.append((process, command, source_path, time.perf_counter()))
+            running.append((process, command, source_path, diagnostics))
         failure = None
-        for process, command, source_path, started in running:
-            stdout, stderr = process.communicate()
-            seconds[source_path.name] = time.perf_counter() - started
+        for process, command, source_path, diagnostics in running:
+            # wait4: the compiler's own CPU time (user + system), which load on a shared machine
+            # inflates far less than its wall time
+            _, status, usage = os.wait4(process.pid, 0)
+            process.returncode = os.waitstatus_to_exitcode(status)
+            seconds[source_path.name] = usage.ru_utime + usage.ru_stime
+            diagnostics.seek(0)
+            output = diagnostics.read()
+            diagnostics.close()
             if process.returncode != 0 and failure is None:
                 failure = _compilation_error(
-                    command, subprocess.CompletedProcess(command, process.returncode, stdout, stderr),
+                    command, subprocess.CompletedProcess(command, process.returncode, "", output),
                     source_path)
         if failure is not None:
             raise failure
@@ -512,7 +519,7 @@ def compile_and_link(compiler_command: Sequence[str],
         os.replace(temporary, library_path)
     finally:
         for process, *_ in running:
-            if process.poll() is None:
+            if process.returncode is None:
                 process.kill()
                 process.wait()
         for obj in objects:

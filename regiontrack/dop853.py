@@ -145,12 +145,14 @@ class HybridStepper:
     ``stepper(xt) -> rows`` has the interface of the other steppers of
     :class:`regiontrack.simulation.Simulator`: ``xt = [x; t]`` at a sample, ``rows`` the next
     ``samples_per_chunk`` samples of [x; t].  ``layout`` (``speed_states``, ``pitch_index``) goes
-    to :class:`Dop853` for states that are not regiontrack's [eta; v; theta_hat].
+    to :class:`Dop853` for states that are not regiontrack's [eta; v; theta_hat].  ``bdf_tolerance``
+    (rtol, atol) of the BDF part, if not the config's (a reference run: DOP853 at 1e-14, BDF at 1e-12).
     """
 
     def __init__(self, library, sim, nx: int, samples_per_chunk: int, names: list[str], p=None,
-                 n_samples: int | None = None, **layout):
+                 n_samples: int | None = None, bdf_tolerance: tuple[float, float] | None = None, **layout):
         self.sim, self.nx, self.names, self.p = sim, nx, names, p
+        self.bdf_rtol, self.bdf_atol = bdf_tolerance or (sim.rtol, sim.atol)
         self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
         self.samples_per_chunk = samples_per_chunk
         self.switching = sim.integrator == "auto"
@@ -233,7 +235,7 @@ class HybridStepper:
         rest = grid[done:]
         integrator = ca.integrator(
             "bdf", "cvodes", self._dae, 0.0, rest - t_start,
-            {"abstol": self.sim.atol, "reltol": self.sim.rtol, "max_num_steps": self.sim.max_num_steps,
+            {"abstol": self.bdf_atol, "reltol": self.bdf_rtol, "max_num_steps": self.sim.max_num_steps,
              "linear_solver": "csparse", "newton_scheme": "direct"})
         old = np.seterr(all="ignore")
         try:

@@ -186,10 +186,14 @@ class Simulator:
         Where compiled libraries are cached (default :func:`codegen.default_cache_dir`).
     progress : bool, optional
         Show a tqdm bar (default: only on a terminal and outside CI).
+    stepper_options : dict, optional
+        For dop853/auto, options of :class:`regiontrack.dop853.HybridStepper` (e.g. ``bdf_tolerance``).
     """
 
-    def __init__(self, system: System, cache_dir=None, progress: bool | None = None):
+    def __init__(self, system: System, cache_dir=None, progress: bool | None = None,
+                 stepper_options: dict | None = None):
         self.system = system
+        self.stepper_options = dict(stepper_options or {})
         self.sim = system.config.simulation
         self.cache_dir = cache_dir
         self.progress = _progress_enabled() if progress is None else progress
@@ -258,7 +262,7 @@ class Simulator:
         times = [np.array([0.0])]
         states = [system.x0[None, :]]
         status, message = "completed", ""
-        stepper = self._stepper(library)
+        stepper = self._stepper(library, **self.stepper_options)
         bar = _make_bar(n_samples_total, self.progress, system.config.name)
         start = time.perf_counter()
         done = 0
@@ -340,15 +344,18 @@ class Simulator:
             raise DivergenceError(message, results)
         return results
 
-    def _stepper(self, library: CompiledLibrary):
-        """``stepper(xt) -> rows``: the next chunk of samples of [x; t] with the configured integrator."""
+    def _stepper(self, library: CompiledLibrary, **options):
+        """``stepper(xt) -> rows``: the next chunk of samples of [x; t] with the configured integrator.
+
+        ``options`` go to :class:`regiontrack.dop853.HybridStepper` (dop853 and auto only).
+        """
         if self.sim.integrator == "rk4":
             return self._rk4_chunk
         if self.sim.integrator == "cvodes":
             return self._cvodes_chunk(library)
         return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk,
                              state_names(self.system),
-                             n_samples=int(round(self.sim.duration / self.sim.output_step)))
+                             n_samples=int(round(self.sim.duration / self.sim.output_step)), **options)
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
