@@ -24,6 +24,8 @@ class Results:
     timings: dict[str, float] = field(default_factory=dict)
     inside: np.ndarray | None = None     # per sample and region function, with tolerance
     entry_tolerance: float = 0.0
+    #: dop853/auto: steps per method, switch times and reasons (metrics.json "integrator")
+    integrator_log: dict = field(default_factory=dict)
 
     @property
     def eta(self):

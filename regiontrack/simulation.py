@@ -281,7 +281,7 @@ class Simulator:
                     chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
                 except IntegrationStopped as stop:              # inside a chunk (DOP853's per-step checks)
                     take = min(len(stop.rows), n_samples_total - done)
-                    bad_row, reason = self._first_divergent(stop.rows[:take])
+                    bad_row, reason = self._first_divergent(stop.rows[:take], previous_pitch=xt[4])
                     take = take if bad_row is None else bad_row
                     times.append(stop.rows[:take, -1])
                     states.append(stop.rows[:take, :-1])
