@@ -79,6 +79,8 @@ LABELS = {"cube": "tuned cube (cube.yaml)", "paper_cube": "paper cube (paper_cub
 TARGET_ROLLOUT_VS_C = 1.5
 TARGET_SPEEDUP_VS_NUMPY = 1000.0
 TARGET_COLD_BUILD_S = 2.0
+TARGET_SPLIT_BUILD_S = 3.5           # issue 17: 64 box regions, same step time
+TARGET_FAST_BUILD_S = 1.5            # issue 17: 64 box regions, --fast-build
 TARGET_CACHED_BUILD_S = 0.1
 
 METHODS = [  # key, label, headline?
@@ -153,6 +155,19 @@ class Recorder:
 
 
 PIN = {"enabled": False, "allowed": set(), "chosen": []}
+
+
+class all_cpus:
+    """Lift the pinning for a block (a build that runs two compilers at once needs both CPUs)."""
+
+    def __enter__(self):
+        self.saved = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        if PIN["enabled"] and self.saved is not None:
+            os.sched_setaffinity(0, PIN["allowed"])
+
+    def __exit__(self, *exc):
+        if PIN["enabled"] and self.saved is not None:
+            os.sched_setaffinity(0, self.saved)
 
 
 def pin_fastest_cpu(section: str):
@@ -570,7 +585,7 @@ t2 = time.perf_counter()
 sim = Simulator(system, cache_dir=cache, progress=False)
 funcs = sim.functions()
 t3 = time.perf_counter()
-lib = compile_functions(funcs, ("rt_" + system.config.name)[:60], cache_dir=cache)
+lib = sim.compile()
 t4 = time.perf_counter()
 print("@@" + json.dumps({"imports": t1 - t0, "build": t2 - t1, "functions": t3 - t2, "library": t4 - t3,
                          "generate": lib.generate_seconds, "load": lib.load_seconds, "cache_hit": lib.cache_hit}))
@@ -616,17 +631,15 @@ def compile_times(settings, rec, cache, name):
     sim = Simulator(system, progress=False)
     rec.add("compile", name, "load_config", "rt.load_config (YAML + validation), part of rt.build", "s",
             timed(lambda: rt.load_config(CONFIGS[name]), settings.cold_reps + 2, warmup=0))
-    rec.add("compile", name, "functions", "Simulator.functions() (rk4/rollout or cvodes + outputs)", "s",
+    rec.add("compile", name, "functions", "Simulator.functions() (rk4 rollout or cvodes/auto right side + outputs)", "s",
             timed(sim.functions, settings.cold_reps + 2, warmup=0))
-    funcs = sim.functions()
-    libname = f"rt_{system.config.name}"[:60]
     cold = {"total": [], "generate": [], "compile": [], "load": []}
     tmp_dirs = []
     for _ in range(settings.cold_reps):
         tmp = Path(tempfile.mkdtemp(prefix="rt-cold-"))
         tmp_dirs.append(tmp)
         start = time.perf_counter()
-        lib = compile_functions(funcs, libname, cache_dir=tmp)
+        lib = Simulator(system, cache_dir=tmp, progress=False).compile()   # hot and cold files in parallel
         cold["total"].append(time.perf_counter() - start)
         assert not lib.cache_hit
         cold["generate"].append(lib.generate_seconds)
@@ -646,7 +659,7 @@ def compile_times(settings, rec, cache, name):
     hits = {"total": [], "generate": [], "load": []}
     for _ in range(settings.cached_reps):
         start = time.perf_counter()
-        lib = compile_functions(funcs, libname, cache_dir=warm_dir)
+        lib = Simulator(system, cache_dir=warm_dir, progress=False).compile()
         hits["total"].append(time.perf_counter() - start)
         assert lib.cache_hit
         hits["generate"].append(lib.generate_seconds)
@@ -929,27 +942,39 @@ def region_scaling(settings, rec, cache):
             build_s = time.perf_counter() - start
             tmp = Path(tempfile.mkdtemp(prefix="rt-cold-")) if settings.region_cold else None
             sim = Simulator(system, cache_dir=tmp or cache, progress=False)
-            start = time.perf_counter()
-            lib = sim.compile()
-            library_s = time.perf_counter() - start
+            with all_cpus():                     # the hot and the cold file compile in parallel
+                start = time.perf_counter()
+                lib = sim.compile()
+                library_s = time.perf_counter() - start
+                fast_tmp = Path(tempfile.mkdtemp(prefix="rt-cold-"))
+                start = time.perf_counter()
+                fast_lib = Simulator(system, cache_dir=fast_tmp, progress=False, fast_build=True).compile()
+                fast_library_s = time.perf_counter() - start
             src_kb = lib.source_path.stat().st_size / 1024
             text_kb = library_text_kb(lib.path)
+            cpu = {"hot": lib.unit_seconds.get(lib.source_path.name), "cold": lib.unit_seconds.get(
+                lib.source_path.name.replace(".c", "_cold.c")),
+                   "fast_hot": fast_lib.unit_seconds.get(fast_lib.source_path.name),
+                   "fast_cold": fast_lib.unit_seconds.get(fast_lib.source_path.name.replace(".c", "_cold.c"))}
+            shutil.rmtree(fast_tmp, ignore_errors=True)
             if tmp:
                 shutil.rmtree(tmp, ignore_errors=True)   # the library stays mapped
             model = NumpyClosedLoop(cfg)
             check = max(r["worst"] for r in compare_with_casadi(system, model, n_random=2))
             entries.append({"kind": kind, "n": n, "nf": system.n_regions, "system": system, "lib": lib,
+                            "fast_lib": fast_lib, "fast_library_s": fast_library_s, "cpu": cpu,
                             "model": model, "build_s": build_s, "library_s": library_s,
                             "gcc_s": lib.compile_seconds, "cache_hit": lib.cache_hit,
                             "src_kb": src_kb, "text_kb": text_kb,
                             "instructions": system.closed_loop.n_instructions(), "check": check})
             say(f"  {kind:6s} N={n:3d} ({system.n_regions:3d} f_i): build {build_s:.2f} s, library "
-                f"{library_s:.2f} s{' (hit)' if lib.cache_hit else ''}, NumPy check {check:.0e}")
+                f"{library_s:.2f} s{' (hit)' if lib.cache_hit else ''} (fast build {fast_library_s:.2f} s), "
+                f"NumPy check {check:.0e}")
     n_steps = settings.region_chunks * 1000
     k = settings.region_numpy_steps
 
-    def rollout_task(e):
-        roll, xt0, h = chunk_caller(e["lib"]["rollout_chunk"]), np.r_[e["system"].x0, 0.0], e["system"].config.simulation.step
+    def rollout_task(e, which="lib"):
+        roll, xt0, h = chunk_caller(e[which]["rollout_chunk"]), np.r_[e["system"].x0, 0.0], e["system"].config.simulation.step
 
         def run():
             begin = time.perf_counter()
@@ -973,6 +998,7 @@ def region_scaling(settings, rec, cache):
     tasks = {}
     for i, e in enumerate(entries):          # ... then time them in rounds
         tasks[("rollout", i)] = rollout_task(e)
+        tasks[("rollout_fast", i)] = rollout_task(e, "fast_lib")
         tasks[("numpy", i)] = numpy_task(e)
     samples = round_robin(tasks, settings.region_reps)
     results = []
@@ -987,9 +1013,17 @@ def region_scaling(settings, rec, cache):
                                                                           else " (cold)"), "s", [e["library_s"]])
         rec.add("regions", tag, "gcc", "of which gcc", "s", [e["gcc_s"]])
         rec.add("regions", tag, "check", "NumPy vs closed_loop, max relative error", "1", [e["check"]])
+        rec.add("regions", tag, "fast_library", "generate + compile + load, --fast-build (cold)", "s",
+                [e["fast_library_s"]])
+        rec.add("regions", tag, "rollout_fast", "compiled whole rollout, --fast-build, time per step", "us",
+                samples[("rollout_fast", i)], n=n_steps, note=note)
+        for part, v in e["cpu"].items():
+            if v is not None:
+                rec.add("regions", tag, f"cpu_{part}", f"compiler CPU time, {part.replace('_', ' ')} file", "s", [v])
         r = {key: e[key] for key in ("kind", "n", "nf", "build_s", "library_s", "gcc_s", "cache_hit", "src_kb",
-                                     "text_kb", "instructions", "check", "finite")}
-        r.update(rollout_us=statistics.median(per), numpy_us=statistics.median(t_np))
+                                     "text_kb", "instructions", "check", "finite", "fast_library_s", "cpu")}
+        r.update(rollout_us=statistics.median(per), numpy_us=statistics.median(t_np),
+                 rollout_fast_us=statistics.median(samples[("rollout_fast", i)]))
         results.append(r)
         say(f"  {r['kind']:6s} N={r['n']:3d} ({r['nf']:3d} f_i, {r['instructions']:5d} SX instr.): rollout "
             f"{r['rollout_us']:7.3f} us/step, NumPy {r['numpy_us']:8.0f} us/step"
@@ -1363,16 +1397,29 @@ def write_report(settings, rec, info, notes, regions, per_call, totals, out_dir,
       + ("Library times are cold (fresh cache)." if settings.region_cold else
          "Library times come from the persistent cache when it had the entry (\"hit\"), else cold."))
     w("")
-    w("| regions | region functions | SX instructions of closed_loop | C source | library text | whole rollout, "
-      "us/step | NumPy, us/step | NumPy / C | rt.build | generate + compile + load | NumPy check |")
-    w("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    w("The run's library holds only what runs in C: the hot file (`rollout_chunk`, -O3) and the cold file "
+      "(`outputs_chunk`, -O1), compiled by two compilers in parallel (the benchmark is unpinned for the "
+      "build). `--fast-build` compiles them at -O1 / -O0. CPU columns are each compiler's own user + system "
+      "time (os.wait4), which a busy machine inflates far less than wall time; on two idle cores the build "
+      "takes about the larger of the two plus generation, link and load.")
+    w("")
+    w("| regions | region functions | SX instructions of closed_loop | C source (hot) | library text | whole rollout, "
+      "us/step | NumPy, us/step | NumPy / C | rt.build | generate + compile + load | gcc CPU hot / cold | "
+      "fast build | fast gcc CPU hot / cold | rollout, fast build, us/step | NumPy check |")
+    w("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in regions:
         text_kb = f"{r['text_kb']:.0f} kB" if r.get("text_kb") else "-"
         lib_s = f"{r['library_s']:.2f} s" + (" (hit)" if r["cache_hit"] else "")
+        cpu = r["cpu"]
+
+        def pair(a, b):
+            return f"{cpu[a]:.2f} / {cpu[b]:.2f} s" if cpu.get(a) is not None and cpu.get(b) is not None else "-"
         w(f"| {r['n']} {_plural(r['kind'], r['n'])} | {r['nf']} | {r['instructions']:,} | "
           f"{r['src_kb']:.0f} kB | {text_kb} | "
           f"{fmt(r['rollout_us'])} | {fmt(r['numpy_us'])} | "
-          f"{r['numpy_us'] / r['rollout_us']:,.0f}x | {r['build_s']:.2f} s | {lib_s} | {r['check']:.0e} |")
+          f"{r['numpy_us'] / r['rollout_us']:,.0f}x | {r['build_s']:.2f} s | {lib_s} | {pair('hot', 'cold')} | "
+          f"{r['fast_library_s']:.2f} s | {pair('fast_hot', 'fast_cold')} | {fmt(r['rollout_fast_us'])} | "
+          f"{r['check']:.0e} |")
     w("")
     w(region_fit_text(regions))
     w("")
@@ -1604,6 +1651,18 @@ def steps_text(totals):
         out.append(f"A whole `regiontrack run` costs about {fixed:.2f} s fixed (imports excluded: config, "
                    f"rt.build, cache hit) plus {slope * 1e6:.2f} us per simulated step (rollout and checks, the "
                    "output function at every 10th step, and above all compressing results.npz).")
+    boxes = sorted((r for r in regions if r["kind"] == "box"), key=lambda r: r["n"])
+    if boxes and not boxes[-1]["cache_hit"]:
+        b = boxes[-1]
+        cpu = b["cpu"]
+        if cpu.get("hot") is not None and cpu.get("cold") is not None:
+            out.append(
+                f"At {b['n']} boxes the cold build (generate, both compilers in parallel, link, load) took "
+                f"{b['library_s']:.2f} s wall here (target {TARGET_SPLIT_BUILD_S:g} s) with the compilers' CPU time "
+                f"{cpu['hot']:.2f} s (hot, -O3) and {cpu['cold']:.2f} s (cold, -O1); the fast build "
+                f"{b['fast_library_s']:.2f} s (target {TARGET_FAST_BUILD_S:g} s; CPU {cpu['fast_hot']:.2f} / "
+                f"{cpu['fast_cold']:.2f} s), its rollout step {fmt(b['rollout_fast_us'])} us against "
+                f"{fmt(b['rollout_us'])} us at -O3. Wall times include waiting for the CPU on a shared machine.")
     return " ".join(out)
 
 
@@ -1647,6 +1706,10 @@ def figures(settings, rec, regions, per_call, totals, out_dir, suffix):
                      label=f"NumPy, {kind}es" if kind == "box" else f"NumPy, {kind}s")
         axes[1].plot(nf, [r["library_s"] for r in rs], marker=marker, label=f"generate + compile + load, {kind}"
                      + ("es" if kind == "box" else "s"))
+        axes[1].plot(nf, [r["fast_library_s"] for r in rs], marker=marker, ls="--",
+                     label=f"the same, --fast-build, {kind}" + ("es" if kind == "box" else "s"))
+        axes[1].plot(nf, [max(r["cpu"]["hot"] or 0, r["cpu"]["cold"] or 0) for r in rs], marker=marker, ls="-.",
+                     label=f"gcc CPU, larger of hot / cold, {kind}" + ("es" if kind == "box" else "s"))
         axes[1].plot(nf, [r["build_s"] for r in rs], marker=marker, ls=":", label=f"rt.build, {kind}"
                      + ("es" if kind == "box" else "s"))
     axes[0].set_xscale("log")

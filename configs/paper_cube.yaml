@@ -3,7 +3,7 @@
 # [assumed] marks what the paper leaves open and this project settles.
 # WARNING: the paper's gains make the loop extremely stiff from this initial pose
 # (reference velocity ~1e4 m/s, force ~1e7 N at t = 0); fixed-step RK4 diverges,
-# so this config uses the stiff CVODES (BDF) integrator. See configs/cube.yaml for
+# so this config uses integrator auto (compiled DOP853, then CVODES BDF once stiff). See configs/cube.yaml for
 # a tuned variant that runs with RK4 at 1 kHz.
 name: paper_cube
 description: "Paper sim 1: moving cube, paper gains exactly as stated"
@@ -50,11 +50,11 @@ initial_state:
 
 simulation:
   duration: 65             # s (paper's Fig. 8 is at t = 65 s)
-  integrator: cvodes       # stiff BDF: required by the paper's gains
-  rtol: 1.0e-10            # 1e-8 is not converged during the violent start (settle times moved by
-  atol: 1.0e-10            # seconds); paper_cube agrees with 1e-12 at 1e-10
+  integrator: auto         # compiled DOP853 through the oscillatory start, CVODES BDF once stiff
+  rtol: 1.0e-10            # accuracy against a converged reference (DOP853 1e-14, then BDF 1e-12):
+  atol: 1.0e-10            # benchmarks/results/stiff.md
   sanity:                  # the paper's gains drive ODIN to 2e4-5e4 m/s within the first 50 us
-    max_speed: 1.0e5       # m/s: above that, call it divergence
+    max_speed: 1.0e5       # m/s: above that, call it divergence (checked at every DOP853 step)
   output_step: 0.01        # s
 
 metrics:

@@ -1,7 +1,7 @@
 # Simulation 2 of Li, Hou & Cheah (ICARCV 2010): a shrinking sphere region takes ODIN
 # through a pipe that narrows from 3.8 m to 2 m diameter (paper Figs. 9-13).
 # [paper] = as stated in the paper (SPEC.md); [assumed] = left open by the paper.
-# The paper's gains make this loop stiff too, so it uses the CVODES (BDF) integrator;
+# The paper's gains make this loop stiff too, so it uses integrator auto (DOP853, then CVODES BDF);
 # configs/pipe.yaml is the tuned variant for RK4 at 1 kHz.
 name: paper_pipe
 description: "Paper sim 2: shrinking sphere through a narrowing pipe, paper gains exactly as stated"
@@ -38,11 +38,11 @@ initial_state:
 
 simulation:
   duration: 65
-  integrator: cvodes
-  rtol: 1.0e-10            # 1e-8 is not converged during the violent start (settle times moved by
-  atol: 1.0e-10            # seconds); paper_cube agrees with 1e-12 at 1e-10
+  integrator: auto         # compiled DOP853 through the oscillatory start, CVODES BDF once stiff
+  rtol: 1.0e-10            # accuracy against a converged reference (DOP853 1e-14, then BDF 1e-12):
+  atol: 1.0e-10            # benchmarks/results/stiff.md
   sanity:                  # the paper's gains drive ODIN to 2e4-5e4 m/s within the first 50 us
-    max_speed: 1.0e5       # m/s: above that, call it divergence
+    max_speed: 1.0e5       # m/s: above that, call it divergence (checked at every DOP853 step)
   output_step: 0.01
 
 pipe:                       # [paper] diameters; [assumed] where the joint is

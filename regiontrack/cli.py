@@ -48,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument("--cache-dir", help="compiled-C cache (default: ~/.cache/regiontrack or $REGIONTRACK_CACHE)")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    run.add_argument("--fast-build", action="store_true",
+                     help="compile at -O1 (outputs -O0) instead of -O3 (-O1): a faster first build of a large "
+                          "model, somewhat slower steps")
 
     val = sub.add_parser("validate", help="check a config or a sweep file and report every problem at once")
     val.add_argument("config")
@@ -142,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
             config = load_config(args.config)
             out = Path(args.out) if args.out else Path("results") / config.name
             result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
-                                    cache_dir=args.cache_dir, progress=False if args.quiet else None)
+                                    cache_dir=args.cache_dir, progress=False if args.quiet else None,
+                                    fast_build=args.fast_build)
             if result.integrator_note:
                 print(f"note: {result.integrator_note}", file=sys.stderr)
             if not args.quiet:

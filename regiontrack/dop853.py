@@ -150,8 +150,10 @@ class HybridStepper:
     """
 
     def __init__(self, library, sim, nx: int, samples_per_chunk: int, names: list[str], p=None,
-                 n_samples: int | None = None, bdf_tolerance: tuple[float, float] | None = None, **layout):
+                 n_samples: int | None = None, bdf_tolerance: tuple[float, float] | None = None,
+                 bdf_options: dict | None = None, **layout):
         self.sim, self.nx, self.names, self.p = sim, nx, names, p
+        self.bdf_options = {"linear_solver": "csparse", "newton_scheme": "direct", **(bdf_options or {})}
         self.bdf_rtol, self.bdf_atol = bdf_tolerance or (sim.rtol, sim.atol)
         self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
         self.samples_per_chunk = samples_per_chunk
@@ -236,7 +238,7 @@ class HybridStepper:
         integrator = ca.integrator(
             "bdf", "cvodes", self._dae, 0.0, rest - t_start,
             {"abstol": self.bdf_atol, "reltol": self.bdf_rtol, "max_num_steps": self.sim.max_num_steps,
-             "linear_solver": "csparse", "newton_scheme": "direct"})
+             **self.bdf_options})
         old = np.seterr(all="ignore")
         try:
             xf = np.array(integrator(x0=x, p=t_start)["xf"]).T

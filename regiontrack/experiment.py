@@ -55,7 +55,7 @@ def _clear_previous_run(out_dir: Path) -> None:
 
 
 def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
-                   cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
+                   cache_dir=None, progress: bool | None = None, fast_build: bool = False) -> ExperimentOutput:
     """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
     A config whose fixed-step RK4 is certain to diverge (eigenvalues of the Jacobian at t = 0,
@@ -81,7 +81,7 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     _clear_previous_run(out_dir)
     resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
     write_text_atomically(out_dir / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    simulator = Simulator(system, cache_dir=cache_dir, progress=progress)
+    simulator = Simulator(system, cache_dir=cache_dir, progress=progress, fast_build=fast_build)
     results = simulator.run()
     results.save(out_dir / "results.npz")
     metrics = compute_metrics(config, results)

@@ -41,6 +41,9 @@ __all__ = [
 
 VELOCITY_NAMES = ("u", "v", "w", "p", "q", "r")
 
+#: compiler flags of the (hot: called every step, cold: outputs once per sample) files of a run's library
+BUILD_FLAGS = {"optimized": (("-O3",), ("-O1",)), "fast": (("-O1",), ("-O0",))}
+
 
 def state_names(system: System) -> list[str]:
     """Readable names of the components of x = [eta; v; theta_hat] (+ extra plant states)."""
@@ -188,11 +191,15 @@ class Simulator:
         Show a tqdm bar (default: only on a terminal and outside CI).
     stepper_options : dict, optional
         For dop853/auto, options of :class:`regiontrack.dop853.HybridStepper` (e.g. ``bdf_tolerance``).
+    fast_build : bool, optional
+        Compile the per-step code at -O1 and the outputs at -O0 instead of -O3 / -O1
+        (:data:`BUILD_FLAGS`): a build several times faster for large models, steps somewhat slower.
     """
 
     def __init__(self, system: System, cache_dir=None, progress: bool | None = None,
-                 stepper_options: dict | None = None):
+                 stepper_options: dict | None = None, fast_build: bool = False):
         self.system = system
+        self.fast_build = fast_build
         self.stepper_options = dict(stepper_options or {})
         self.sim = system.config.simulation
         self.cache_dir = cache_dir
@@ -239,10 +246,13 @@ class Simulator:
         return self.hot_functions() + self.cold_functions()
 
     def compile(self) -> CompiledLibrary:
+        """Build (or load from the cache) the run's library: the hot and the cold file compiled in parallel."""
         if self.library is None:
             sources = c_sources() if self.sim.integrator in ("dop853", "auto") else None
+            hot_flags, cold_flags = BUILD_FLAGS["fast" if self.fast_build else "optimized"]
             self.library = compile_functions(self.hot_functions(), f"rt_{self.system.config.name}"[:60],
-                                             cache_dir=self.cache_dir, cold_functions=self.cold_functions(),
+                                             cache_dir=self.cache_dir, flags=hot_flags,
+                                             cold_functions=self.cold_functions(), cold_flags=cold_flags,
                                              c_sources=sources)
         return self.library
 
