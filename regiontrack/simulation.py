@@ -363,8 +363,12 @@ class Simulator:
             return self._rk4_chunk
         if self.sim.integrator == "cvodes":
             return self._cvodes_chunk(library)
-        return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk,
-                             state_names(self.system),
+        if hasattr(self.system, "vehicle_states"):      # a fleet: the per-sample checks name the vehicle
+            options = {"speed_states": (0, 0), "pitch_index": -1, **options}
+            names = [f"x[{i}]" for i in range(self.system.nx)]
+        else:
+            names = state_names(self.system)
+        return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk, names,
                              n_samples=int(round(self.sim.duration / self.sim.output_step)), **options)
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
