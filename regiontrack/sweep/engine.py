@@ -130,13 +130,16 @@ def _flags(map_mode: str) -> tuple[str, ...]:
 
 def compile_group(config: dict, batch: int, map_mode: str = "serial", cache_dir=None) -> tuple[LibrarySpec, CompiledLibrary]:
     """Build and compile a group's library (a cache hit when it was compiled before)."""
+    from ..dop853 import c_sources
     from ..simulation import Simulator
     from ..system import build
 
     simulator = Simulator(build(config), cache_dir=cache_dir, progress=False)
     funcs = _functions(simulator, batch, map_mode)
     name = _library_name(config, batch, map_mode)
-    library = compile_functions(funcs, name, cache_dir=cache_dir, flags=_flags(map_mode))
+    # dop853/auto: the hand-written DOP853 driver is part of the library (regiontrack.dop853)
+    sources = c_sources() if simulator.sim.integrator in ("dop853", "auto") else None
+    library = compile_functions(funcs, name, cache_dir=cache_dir, flags=_flags(map_mode), c_sources=sources)
     spec = LibrarySpec(name, str(library.path), file_sha256(library.path), [f.name() for f in funcs])
     return spec, library
 
