@@ -454,6 +454,21 @@ def _substitute(template: str, values: Mapping[str, str], origin: str) -> str:
     return re.sub(r"@([A-Z][A-Z0-9_]*)@", replace, template)
 
 
+def c_comment(text: str) -> str:
+    """``text`` safe inside a C block comment: printable ASCII only, no ``*/`` or ``/*``."""
+    text = "".join(ch if " " <= ch <= "~" else f"\\u{ord(ch):04x}" for ch in str(text))
+    return text.replace("*/", "* /").replace("/*", "/ *")
+
+
+def c_string(text: str) -> str:
+    """``text`` as a C string literal (printable ASCII; everything else as octal escapes)."""
+    out = []
+    for byte in str(text).encode("utf-8"):
+        ch = chr(byte)
+        out.append("\\" + ch if ch in '"\\' else ch if 32 <= byte < 127 and ch != "?" else f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
+
+
 def _check_choice(what: str, value: str, allowed: Sequence[str]) -> None:
     if value not in allowed:
         raise ValueError(f"{what} must be one of {', '.join(allowed)}, got {value!r}")
@@ -463,7 +478,7 @@ def _check_choice(what: str, value: str, allowed: Sequence[str]) -> None:
 def export_controller(config, out_dir, precision: str = "double", target: str = "host", *,
                       measure: bool = True, emulate: bool = True, verify_trajectory: bool = False,
                       states: int = 100, seed: int = 0, cc: str | None = None,
-                      timeout: float = 300.0, cache_dir=None) -> ExportReport:
+                      timeout: float = 300.0, cache_dir=None, force: bool = False) -> ExportReport:
     """Write the self-contained C export of a config's controller to ``out_dir``.
 
     Parameters
@@ -472,8 +487,13 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
         The experiment whose controller (gains, regions, reference, adapted
         parameters) is exported.
     out_dir : path
-        Folder to write; created if needed.  Files of a previous export there
-        are overwritten and ``build/`` is removed.
+        Folder to write; created if needed.  It must be empty, new, or a previous
+        export (recognised by its ``export.json``), whose files are replaced and
+        whose build folders (``build/host``, ``build/m4``) are removed; files the
+        exporter did not write are never touched.
+    force : bool
+        Also write into a non-empty folder that is not a previous export
+        (files of the export's names there are overwritten; nothing is deleted).
     precision : {"double", "float"}
         ``casadi_real`` of the generated code.  ``float`` suits an FPU with
         single precision only (Cortex-M4F).
@@ -512,10 +532,9 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     if system.n_controller_states:
         raise ConfigError([("controller.type", f"{cfg.controller.type} has internal controller states; the "
                                                "firmware export handles the stateless controllers only")], None)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    shutil.rmtree(out / "build", ignore_errors=True)
-    report = ExportReport(out_dir=out.resolve(), config_name=cfg.name, precision=precision, target=target,
+    out = Path(out_dir).expanduser().resolve()   # the builds run with cwd = out: no relative paths
+    previous = prepare_out_dir(out, force)
+    report = ExportReport(out_dir=out, config_name=cfg.name, precision=precision, target=target,
                           parameter_names=system.parameter_names)
 
     if system.has_plant_extensions:
@@ -549,6 +568,8 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     files["m4/test_vectors.h"] = _test_vectors_header(system, vector_states, vector_ref["tau"], precision,
                                                       rt_version)
     files["README.md"] = render_readme(report, system, cfg, values)
+    if previous is not None:
+        _remove_stale(out, previous, set(files) | {"export.json"})
     for relative, text in files.items():
         path = out / relative
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -567,8 +588,63 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     data = report.to_dict()
     if data.get("tau_check"):
         data["tau_check"].pop("per_state_rel", None)
+    data["generator"] = EXPORT_MARKER
     (out / "export.json").write_text(json.dumps(data, indent=2, default=str) + "\n")
     return report
+
+
+#: the ``generator`` entry of export.json that marks a folder as this exporter's
+EXPORT_MARKER = "regiontrack codegen"
+#: folders the exported Makefile builds into (removed when a previous export is replaced)
+BUILD_DIRS = ("build/host", "build/m4")
+
+
+class OutDirRefused(ValueError):
+    """``--out`` is a file, or a non-empty folder that is not a previous export (without --force)."""
+
+
+def previous_export(out: Path) -> list[str] | None:
+    """The files a previous export wrote to ``out`` (from its export.json), or None if it is none."""
+    try:
+        data = json.loads((out / "export.json").read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+    if not isinstance(data, dict) or not isinstance(data.get("files"), list):
+        return None
+    if data.get("generator", EXPORT_MARKER) != EXPORT_MARKER or "precision" not in data:
+        return None
+    return [f for f in data["files"] if isinstance(f, str)]
+
+
+def prepare_out_dir(out: Path, force: bool = False) -> list[str] | None:
+    """Check that ``out`` may be written (see :func:`export_controller`) and create it.
+
+    Returns the file list of a previous export there (None when there is none).
+    Raises :class:`OutDirRefused` instead of touching a folder of the user's.
+    """
+    if out.exists() and not out.is_dir():
+        raise OutDirRefused(f"--out {out} is a file, not a folder")
+    previous = previous_export(out) if out.is_dir() else None
+    if out.is_dir() and previous is None and any(out.iterdir()) and not force:
+        raise OutDirRefused(
+            f"--out {out} is not empty and is not a previous export (no export.json of regiontrack codegen): "
+            "choose a new or empty folder, or pass --force to write the export's files into it "
+            "(same-named files are overwritten, nothing else is touched)")
+    out.mkdir(parents=True, exist_ok=True)
+    return previous
+
+
+def _remove_stale(out: Path, previous: list[str], current: set[str]) -> None:
+    """Remove what a previous export wrote and this one will not, and its build folders."""
+    root = out.resolve()
+    for relative in previous:
+        path = (out / relative).resolve()
+        if relative not in current and root in path.parents and path.is_file():
+            path.unlink()
+    for relative in BUILD_DIRS:
+        path = out / relative
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
 
 
 def _template_values(system, cfg, precision, target, work, rt_version) -> dict[str, str]:
@@ -577,8 +653,8 @@ def _template_values(system, cfg, precision, target, work, rt_version) -> dict[s
     macros = []
     for i, name in enumerate(names):
         unit, meaning = _parameter_info(name, system.config.vehicle.preset)
-        macro = "RT_THETA_" + re.sub(r"\W", "_", name)
-        macros.append(f"#define {macro} {i}   /**< {name} [{unit}]: {meaning} */")
+        macro = "RT_THETA_" + re.sub(r"\W", "_", name, flags=re.ASCII)
+        macros.append(f"#define {macro} {i}   /**< {c_comment(f'{name} [{unit}]: {meaning}')} */")
     c, p, r = work[CONTROLLER], work[PLANT], work[PLANT_RK4]
     return {
         "RT_VERSION": rt_version,
@@ -599,7 +675,7 @@ def _template_values(system, cfg, precision, target, work, rt_version) -> dict[s
         "THETA_INDEX_MACROS": "\n".join(macros) if macros else "/* (no adapted parameters) */",
         "THETA_NOMINAL": _c_list(system.theta_true, precision, per_line=10**6),
         "THETA_HAT0": _c_list(system.theta_hat0, precision, per_line=10**6),
-        "THETA_NAMES": ", ".join(f'"{name}"' for name in names) if names else "0",
+        "THETA_NAMES": ", ".join(c_string(name) for name in names) if names else "0",
         "DEFAULT_GOAL": "host" if target == "host" else "m4",
     }
 
@@ -609,7 +685,7 @@ def _sim_config_header(system, cfg, precision, rt_version) -> str:
     samples = int(round(sim.duration / sim.output_step))
     steps = int(round(sim.output_step / sim.step))
     lines = [
-        f"/* sim_config.h - simulation settings of config {cfg.name!r} for examples/main.c.",
+        f"/* sim_config.h - simulation settings of config {c_comment(cfg.name)} for examples/main.c.",
         f" * Generated by regiontrack {rt_version}.  The example always integrates with RK4 at",
         " * simulation.step, whatever simulation.integrator says. */",
         "#ifndef RT_SIM_CONFIG_H",
@@ -1003,7 +1079,7 @@ def render_readme(report: ExportReport, system, cfg, values: Mapping[str, str]) 
     add("|---|---|---|---|---|---|---|")
     for i, name in enumerate(names):
         unit, meaning = _parameter_info(name, system.config.vehicle.preset)
-        macro = "RT_THETA_" + re.sub(r"\W", "_", name)
+        macro = "RT_THETA_" + re.sub(r"\W", "_", name, flags=re.ASCII)
         add(f"| {i} | `{macro}` | `{name}` | {unit} | {meaning} | {system.theta_true[i]:.6g} | "
             f"{system.theta_hat0[i]:.6g} |")
     add("")
@@ -1182,6 +1258,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         help="also run the Python runner and compare the example's trajectory with it")
     parser.add_argument("--states", type=int, default=100, help="random states of the tau check (default 100)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
+    parser.add_argument("--force", action="store_true",
+                        help="write into a non-empty folder that is not a previous export (same-named files are "
+                             "overwritten; nothing else is touched)")
     return parser
 
 
@@ -1203,8 +1282,8 @@ def run_args(args: argparse.Namespace) -> int:
     try:
         report = export_controller(args.config, Path(args.out), precision=args.precision, target=args.target,
                                    measure=not args.no_measure, emulate=not args.no_emulate,
-                                   verify_trajectory=args.verify, states=args.states)
-    except (ConfigError, FileNotFoundError) as exc:
+                                   verify_trajectory=args.verify, states=args.states, force=args.force)
+    except (ConfigError, FileNotFoundError, OutDirRefused) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except EmbeddedExportError as exc:
