@@ -44,8 +44,9 @@ import dataclasses
 
 import casadi as ca
 import numpy as np
+from pydantic import ValidationError
 
-from .config import Config, ConfigError
+from .config import Config, ConfigError, format_validation_error
 from .controller import ControlLaw
 from .kinematics import jacobian
 from .model import VehicleModel
@@ -118,7 +119,13 @@ def point_tracking_config(cfg: Config) -> Config:
     data["regions"] = point_region_entries(data["regions"], point.size, point.transition)
     data["controller"]["type"] = "region"
     data["controller"]["sliding_mode"] = None   # smc / stsmc build on this surface; the switching is theirs
-    return Config.model_validate(data)
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:   # e.g. a derived kp beyond any finite bound for a tiny point.size
+        raise ConfigError([("controller.point", f"the derived point tracker is invalid at {path}: {reason} "
+                                                f"(point.size = {point.size:g}, point.transition = "
+                                                f"{point.transition:g}; larger ones give smaller derived gains)")
+                           for path, reason in format_validation_error(exc)[:3]]) from None
 
 
 def pd_gravity_law(law: ControlLaw, model: VehicleModel, p_nominal, Kp, Kd) -> ControlLaw:

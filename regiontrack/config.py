@@ -8,6 +8,7 @@ run saves for reproducibility.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from pathlib import Path
@@ -15,12 +16,12 @@ from typing import Annotated, Literal, Union
 
 import casadi as ca
 import numpy as np
-import yaml
 from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator,
                       model_validator)
-from scipy.optimize import brentq, minimize_scalar
+from scipy.optimize import brentq
 
-from .expressions import ExpressionError, parse_expression
+from .config_source import SourceError, check_size, read_yaml
+from .expressions import ExpressionError, expression_names, parse_expression
 from .kinematics import PITCH_LIMIT
 from .model import COEFFICIENT_LENGTHS, ODIN_PARAMETERS, ODIN_STRUCTURE, VehicleModel, physical_problems, resolve_structure
 from .parameters import DEFAULT_ADAPTED
@@ -31,8 +32,16 @@ __all__ = ["Config", "ConfigError", "load_config", "format_validation_error"]
 
 Coordinate = Literal["x", "y", "z", "phi", "theta", "psi"]
 Expression = Union[float, str]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: no config number is physical beyond this magnitude; the bound keeps squares, products and
+#: fourth powers of config numbers finite in double precision (1.35e154 squared overflows)
+MAX_MAGNITUDE = 1e30
+PositiveFloat = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_inf_nan=False)]
+#: limits that bound a run's memory and the work of one sample (see SimulationConfig)
+MAX_SAMPLES = 2_000_000          # saved samples of a run (duration / output_step)
+MAX_CHUNK_SAMPLES = 100_000      # samples per call into C (chunk / output_step)
+MAX_STEPS_PER_SAMPLE = 1_000_000  # RK4 steps per saved sample (output_step / step)
+
 
 
 def _entries(n: int, meaning: str):
@@ -63,7 +72,8 @@ class ConfigError(ValueError):
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
+    # strict: a number must be a number ("1.5", true and Unicode digits are not silently converted)
+    model_config = ConfigDict(extra="forbid", validate_default=True, strict=True)
 
 
 def _check_expression(value, variables: tuple[str, ...]):
@@ -195,6 +205,24 @@ class VehicleConfig(_Strict):
         merged.setdefault("hull_radius", float(preset.hull_radius["value"]))
         return merged
 
+    @model_validator(mode="wrap")
+    @classmethod
+    def _given_names_are_used(cls, data, handler):
+        """A parameter the config names must appear in the structure (catches ``m_t`` for ``m_T``)."""
+        vehicle = handler(data)
+        given = data.get("parameters") if isinstance(data, dict) else None
+        if not isinstance(given, dict):
+            return vehicle
+        defaults = load_preset(vehicle.preset).values if vehicle.preset else ODIN_PARAMETERS
+        used = set().union(*(expression_names(entry) for _, entry in vehicle.structure.expressions()))
+        unused = [name for name in given if name not in used and name not in defaults]
+        if unused:
+            hints = [f"{n!r}" + (f" (did you mean {close[0]!r}?)" if (close := difflib.get_close_matches(
+                str(n), sorted(used), n=1)) else "") for n in unused]
+            raise ValueError(f"parameters: {', '.join(hints)} not used by any structure expression "
+                             f"(a misspelled name?); the structure uses {sorted(used)}")
+        return vehicle
+
     @field_validator("parameters")
     @classmethod
     def _merge_defaults(cls, value, info: ValidationInfo):
@@ -215,12 +243,11 @@ class VehicleConfig(_Strict):
                 problems.append(f"structure.{path}: {exc}")
         if problems:
             raise ValueError(" | ".join(problems))
-        if self.structure.rigid_body is not None:   # the general form: check that it is physical
-            model = VehicleModel(self.parameters, self.structure.model_dump())
-            problems = physical_problems(model)
-            if problems:
-                raise ValueError(" | ".join(f"structure: {p} (parameters {'preset ' + self.preset if self.preset else ''}"
-                                            f"{' + ' if self.preset else ''}vehicle.parameters)" for p in problems))
+        # lumped and general form alike: M symmetric positive definite, D dissipative
+        problems = physical_problems(VehicleModel(self.parameters, self.structure.model_dump()))
+        if problems:
+            raise ValueError(" | ".join(f"structure: {p} (parameters {'preset ' + self.preset if self.preset else ''}"
+                                        f"{' + ' if self.preset else ''}vehicle.parameters)" for p in problems))
         return self
 
 
@@ -486,6 +513,8 @@ class ReferenceConfig(_Strict):
     @field_validator("scaling")
     @classmethod
     def _scaling(cls, value):
+        if not value:
+            raise ValueError("scaling needs 6 diagonal entries (or a 6x6 matrix), got an empty list")
         rows = value if value and isinstance(value[0], list) else [value]
         if isinstance(value[0], list) and (len(value) != 6 or any(len(r) != 6 for r in value)):
             raise ValueError("a full scaling matrix must be 6x6")
@@ -554,9 +583,9 @@ class SimulationConfig(_Strict):
     integrator: Literal["rk4", "cvodes"] = "rk4"
     step: PositiveFloat = 1e-3          # s, RK4 step
     output_step: PositiveFloat = 0.01   # s, sampling of the saved results
-    rtol: PositiveFloat = 1e-8          # cvodes
-    atol: PositiveFloat = 1e-8          # cvodes
-    max_num_steps: Annotated[int, Field(gt=0)] = 10_000_000   # cvodes, per output interval
+    rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-8          # cvodes, relative
+    atol: Annotated[float, Field(gt=0, le=1)] = 1e-8          # cvodes, absolute (m, rad, m/s, ...)
+    max_num_steps: Annotated[int, Field(gt=0, le=10**10)] = 10_000_000   # cvodes, per output interval
     #: s of simulated time per call into C (default: 1 s for rk4, 5 s for cvodes, whose BDF
     #: history restarts at every chunk)
     chunk: PositiveFloat | None = None
@@ -568,11 +597,22 @@ class SimulationConfig(_Strict):
             self.chunk = 1.0 if self.integrator == "rk4" else 5.0
         if self.integrator == "rk4":
             ratio = self.output_step / self.step
+            if not ratio <= MAX_STEPS_PER_SAMPLE:
+                raise ValueError(f"step: {self.step} s is {ratio:.3g} RK4 steps per output_step "
+                                 f"({self.output_step} s); at most {MAX_STEPS_PER_SAMPLE:g}")
             if abs(ratio - round(ratio)) > 1e-9 * ratio:
                 raise ValueError(f"output_step: {self.output_step} must be a multiple of step ({self.step})")
         if self.output_step > self.duration:
             raise ValueError(f"output_step: {self.output_step} exceeds duration ({self.duration})")
         samples = self.duration / self.output_step
+        if not samples <= MAX_SAMPLES:
+            raise ValueError(f"duration: {self.duration:g} s at output_step {self.output_step:g} s is {samples:.3g} "
+                             f"saved samples; at most {MAX_SAMPLES:g} (raise output_step or shorten the run)")
+        chunk_samples = self.chunk / self.output_step
+        if not chunk_samples <= MAX_CHUNK_SAMPLES:
+            raise ValueError(f"chunk: {self.chunk:g} s is {chunk_samples:.3g} samples per call into C, whose memory "
+                             f"grows with it; at most {MAX_CHUNK_SAMPLES:g} (chunk <= "
+                             f"{MAX_CHUNK_SAMPLES * self.output_step:g} s)")
         if abs(samples - round(samples)) > 1e-9 * samples:
             raise ValueError(f"duration: {self.duration} s is not a whole number of output steps "
                              f"({self.output_step} s)")
@@ -590,7 +630,8 @@ class PipeConfig(_Strict):
     large_diameter: PositiveFloat
     small_diameter: PositiveFloat
     joint_x: FiniteFloat
-    center: list[FiniteFloat] = Field(default_factory=lambda: [-2.0, 3.0])  # (y, z) of the axis
+    center: Annotated[list[FiniteFloat], _entries(2, "y, z of the axis")] = Field(
+        default_factory=lambda: [-2.0, 3.0])  # (y, z) of the axis
     x_start: FiniteFloat = 8.0
     x_end: FiniteFloat = -2.0
 
@@ -773,11 +814,16 @@ class FleetConfig(_Strict):
         return self.count if self.count is not None else len(self.vehicles or [])
 
 
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+
+
 class Config(_Strict):
     """A whole experiment."""
 
+    #: names the default output folder results/<name> and the compiled library: 1-64 ASCII
+    #: letters, digits, '_' or '-', starting with a letter or digit
     name: str = "experiment"
-    description: str = ""
+    description: Annotated[str, Field(max_length=10_000)] = ""
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     adaptation: AdaptationConfig = Field(default_factory=AdaptationConfig)
     controller: ControllerConfig
@@ -813,6 +859,15 @@ class Config(_Strict):
             if thrusters.get("positions") is None and thrusters.get("directions") is None and preset.thrusters:
                 data["plant"] = {**plant, "thrusters": {**preset.thruster_settings(), **thrusters}}
         return data
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, value):
+        if not re.fullmatch(NAME_PATTERN, value):
+            raise ValueError(f"{value[:80]!r} is not a safe name: use 1-64 ASCII letters, digits, '_' or '-', "
+                             "starting with a letter or digit (it names the output folder results/<name> and "
+                             "the compiled library)")
+        return value
 
     @model_validator(mode="after")
     def _cross_checks(self):
@@ -927,11 +982,17 @@ def _check_scaling(scaling, duration: float) -> list[str]:
         left = sigma[k - 1] if k > 0 else np.inf
         right = sigma[k + 1] if k < n - 1 else np.inf
         if (sigma[k] < left and sigma[k] <= right) or (k == 0 and sigma[0] < right):
-            res = minimize_scalar(lambda s: relative_smallest(np.array(fn(s)))[0], method="bounded",
-                                  bounds=(times[max(k - 1, 0)], times[min(k + 1, n - 1)]),
-                                  options={"xatol": 1e-12})
-            if res.fun <= 1e-9:
-                return singular(res.x, relative_smallest(np.array(fn(res.x)))[1])
+            # ternary search: unlike Brent's method it also closes in on a kink such as |t - c|
+            lo, hi = times[max(k - 1, 0)], times[min(k + 1, n - 1)]
+            for _ in range(90):
+                m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+                if relative_smallest(np.array(fn(m1)))[0] <= relative_smallest(np.array(fn(m2)))[0]:
+                    hi = m2
+                else:
+                    lo = m1
+            at = 0.5 * (lo + hi)
+            if relative_smallest(np.array(fn(at)))[0] <= 1e-9:
+                return singular(at, relative_smallest(np.array(fn(at)))[1])
     return []
 
 
@@ -981,6 +1042,10 @@ _SUBPATH = re.compile(
     r"(?P<reason>.*)$", re.S)
 
 
+_BOUND_TYPES = {"greater_than": ("gt", "greater than"), "greater_than_equal": ("ge", "greater than or equal to"),
+                "less_than": ("lt", "less than"), "less_than_equal": ("le", "less than or equal to")}
+
+
 def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
     """(key path, reason) for each problem in a pydantic ValidationError."""
     problems = []
@@ -1001,6 +1066,10 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
         elif item["type"] == "union_tag_invalid":
             given = (item.get("ctx") or {}).get("tag", "?")
             message = f"unknown region type {given!r}; use one of {', '.join(REGION_TYPES)}"
+        elif item["type"] in _BOUND_TYPES and isinstance((item.get("ctx") or {}).get(_BOUND_TYPES[item["type"]][0]),
+                                                         (int, float)):
+            key, words = _BOUND_TYPES[item["type"]]
+            message = f"Input should be {words} {item['ctx'][key]:g}, got {item['input']!r}"[:300]
         elif item["type"] == "union_tag_not_found":
             message = f"region needs a 'type' ({', '.join(REGION_TYPES)})"
         # model-level cross checks come joined with ' | ' and carry their own paths
@@ -1015,21 +1084,6 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
             else:
                 problems.append((path, part))
     return problems
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """yaml.SafeLoader that rejects a key given twice in one mapping (PyYAML keeps the last)."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"the key {key!r} is given twice (line {key_node.start_mark.line + 1})",
-                    key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
 
 
 def load_config(source: str | Path | dict | Config) -> Config:
@@ -1049,11 +1103,17 @@ def load_config(source: str | Path | dict | Config) -> Config:
         if not path.is_file():
             raise ConfigError([("", f"no such config file: {path}")], name)
         try:
-            data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
-        except yaml.YAMLError as exc:
-            raise ConfigError([("", f"not valid YAML: {exc}")], name) from None
+            data = read_yaml(path)
+        except SourceError as exc:
+            raise ConfigError([("", str(exc))], name) from None
+        except OSError as exc:
+            raise ConfigError([("", f"cannot read the file: {exc.strerror or exc}")], name) from None
     else:
         data = source
+        try:
+            check_size(data)
+        except SourceError as exc:
+            raise ConfigError([("", str(exc))], name) from None
     if data is None:
         raise ConfigError([("", "the config is empty")], name)
     if not isinstance(data, dict):
@@ -1063,3 +1123,6 @@ def load_config(source: str | Path | dict | Config) -> Config:
         return Config.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc), name) from None
+    except (ArithmeticError, RecursionError) as exc:   # a safety net: numbers the bounds above did not catch
+        raise ConfigError([("", f"the config's numbers cannot be checked ({type(exc).__name__}: {exc})")],
+                          name) from None

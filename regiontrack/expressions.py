@@ -38,15 +38,18 @@ FUNCTIONS = {
     "tanh": ca.tanh,
 }
 
+#: Longest expression accepted (characters).
+MAX_LENGTH = 2000
+
 #: Named constants.
 CONSTANTS = {"pi": math.pi}
 
-_TOKEN = re.compile(
+_TOKEN = re.compile(   # ASCII: no Unicode digits or letters in numbers and names
     r"\s*(?:"
     r"(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z_0-9]*)"
     r"|(?P<op>\*\*|[-+*/^(),])"
-    r")"
+    r")", re.ASCII
 )
 
 
@@ -207,7 +210,12 @@ def parse_expression(text: str | float | int, variables: Mapping[str, ca.SX]) ->
         if not math.isfinite(text):
             raise ExpressionError(str(text), "the number is not finite")
         return ca.SX(float(text))
-    return _Parser(text, variables).parse()
+    if len(text) > MAX_LENGTH:
+        raise ExpressionError(text[:40] + "...", f"longer than {MAX_LENGTH} characters")
+    try:
+        return _Parser(text, variables).parse()
+    except RecursionError:
+        raise ExpressionError(text[:40] + ("..." if len(text) > 40 else ""), "nested too deeply") from None
 
 
 def expression_names(text: str | float | int) -> set[str]:

@@ -225,7 +225,8 @@ class Simulator:
 
     def compile(self) -> CompiledLibrary:
         if self.library is None:
-            self.library = compile_functions(self.functions(), f"rt_{self.system.config.name}"[:60],
+            identifier = self.system.config.name.replace("-", "_")   # config.NAME_PATTERN: only '-' is not C
+            self.library = compile_functions(self.functions(), f"rt_{identifier}"[:60],
                                              cache_dir=self.cache_dir)
         return self.library
 
