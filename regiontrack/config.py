@@ -22,6 +22,7 @@ from scipy.optimize import brentq
 
 from .config_source import SourceError, check_size, read_yaml
 from .expressions import ExpressionError, expression_names, parse_expression
+from .reference_checks import depth_range, expression_problems, reference_pitch_problems
 from .kinematics import PITCH_LIMIT
 from .model import COEFFICIENT_LENGTHS, ODIN_PARAMETERS, ODIN_STRUCTURE, VehicleModel, physical_problems, resolve_structure
 from .parameters import DEFAULT_ADAPTED
@@ -887,11 +888,20 @@ class Config(_Strict):
             extra = [n for n in est if n not in self.adaptation.parameters]
             if extra:
                 problems.append(f"adaptation.initial_estimate: {extra} are not adapted parameters")
-        problems += _check_smooth(self.reference.eta_o, self.simulation.duration, "reference.eta_o")
+        duration = self.simulation.duration
+        reference_problems = expression_problems(self.reference.eta_o, 0.0, duration, "reference.eta_o")
+        problems += reference_problems
+        if not any(p.startswith("reference.eta_o[4]") for p in reference_problems):
+            problems += reference_pitch_problems(self.reference.eta_o[4], duration)
         scaling = self.reference.scaling
         entries = [e for row in scaling for e in row] if isinstance(scaling[0], list) else scaling
-        problems += _check_smooth(entries, self.simulation.duration, "reference.scaling")
-        problems += _check_scaling(self.reference.scaling, self.simulation.duration)
+        scaling_problems = expression_problems(entries, 0.0, duration, "reference.scaling")
+        problems += scaling_problems or _check_scaling(self.reference.scaling, duration)
+        current = self.plant.current
+        if current is not None and not reference_problems:
+            lo, hi = depth_range(self.reference.eta_o[2], self.initial_state.eta_values()[2], duration)
+            problems += expression_problems([current.depth_factor], lo, hi, "plant.current.depth_factor",
+                                            name="z", unit="m", indexed=False)
         problems += self._check_plant_and_adaptation()
         problems += self._check_damping_schedule()
         if problems:
@@ -921,26 +931,6 @@ class Config(_Strict):
                                 f"be a multiple of simulation.step ({self.simulation.step}) so that the kinks of "
                                 "the piecewise-linear current fall on RK4 step boundaries")
         return problems
-
-
-def _check_smooth(entries, duration: float, key: str) -> list[str]:
-    """Expressions of t with finite values and first two derivatives over the run (sampled finely)."""
-    t = ca.SX.sym("t")
-    problems = []
-    times = np.linspace(0.0, duration, 2001)
-    for i, entry in enumerate(entries):
-        expr = parse_expression(entry, {"t": t})
-        d1 = ca.jacobian(expr, t)
-        fn = ca.Function("eta_o", [t], [expr, d1, ca.jacobian(d1, t)])
-        with np.errstate(all="ignore"):
-            values = np.vstack([np.array(v).ravel() for v in fn.map(times.size)(times)])
-        bad = ~np.all(np.isfinite(values), axis=0)
-        if bad.any():
-            k = int(np.argmax(bad))
-            what = ("the value", "its derivative", "its second derivative")[int(np.argmax(~np.isfinite(values[:, k])))]
-            problems.append(f"{key}[{i}]: {what} is not finite at t = {times[k]:.4g} s ({entry!r}); "
-                            f"it must be smooth over the whole run 0..{duration} s")
-    return problems
 
 
 def _check_scaling(scaling, duration: float) -> list[str]:
@@ -1060,7 +1050,7 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
                 message = message[len(prefix):]
         path = _key_path(item["loc"])
         if item["type"] == "extra_forbidden":
-            message = "unknown key (check its spelling and the documented schema)"
+            message = "unknown key (check its spelling; every key is in docs/config.md)"
         elif item["type"] == "missing":
             message = "required value is missing"
         elif item["type"] == "union_tag_invalid":
