@@ -276,17 +276,17 @@ class Simulator:
                 bad_row, reason = self._first_divergent(chunk, previous_pitch=xt[4])
                 step_row, step_reason = self._first_failed_step(take) if self.sim.integrator == "rk4" else (None, "")
                 if step_row is not None and (bad_row is None or step_row <= bad_row):
-                    bad_row = step_row
-                    times.append(chunk[:bad_row, -1])
-                    states.append(chunk[:bad_row, :-1])
-                    status = "diverged"
-                    message = f"simulation diverged {step_reason}. " + _advice(self.sim)
-                    break
+                    bad_row, t_fail = step_row, float(self._step_watch[step_row, 0])
+                    message = f"simulation diverged {step_reason}"
+                elif bad_row is not None:
+                    t_fail = float(chunk[bad_row, -1])
+                    message = f"simulation diverged at t = {t_fail:.6g} s: {reason}"
                 if bad_row is not None:
                     times.append(chunk[:bad_row, -1])
                     states.append(chunk[:bad_row, :-1])
                     status = "diverged"
-                    message = f"simulation diverged at t = {chunk[bad_row, -1]:.6g} s: {reason}. " + _advice(self.sim)
+                    last = chunk[bad_row - 1] if bad_row > 0 else xt
+                    message += ". " + self._diagnose(t_fail, last, message)
                     break
                 times.append(chunk[:, -1])
                 states.append(chunk[:, :-1])
@@ -295,7 +295,8 @@ class Simulator:
                 bar.update(take)
         except KeyboardInterrupt:
             status = "interrupted"
-            message = f"interrupted by the user at t = {xt[-1]:.6g} s; the samples up to there are kept"
+            by = "the user" if interrupt.signal_name in ("", "SIGINT") else interrupt.signal_name
+            message = f"interrupted by {by} at t = {xt[-1]:.6g} s; the samples up to there are kept"
         finally:
             interrupt.restore()
             bar.close()
@@ -313,6 +314,15 @@ class Simulator:
         if raise_on_divergence and status in ("diverged", "failed"):
             raise DivergenceError(message, results)
         return results
+
+    def _diagnose(self, t_fail: float, last_xt: np.ndarray, reason: str) -> str:
+        """Advice naming the likely cause (see :mod:`regiontrack.diagnosis`)."""
+        from .diagnosis import diagnose
+
+        try:
+            return diagnose(self.system, t_fail, float(last_xt[-1]), last_xt[:-1], reason)
+        except Exception:   # noqa: BLE001 - advice must never lose the results
+            return _advice(self.sim)
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
@@ -458,8 +468,12 @@ class ZeroCopyCall:
         return self.outputs
 
 
+#: signals that stop a run like Ctrl-C: the samples so far are kept (CLI exit status 130)
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
 class _InterruptAtChunkEnd:
-    """Turn Ctrl-C into a request honoured between chunks (main thread only).
+    """Turn Ctrl-C, SIGTERM and SIGHUP into a request honoured between chunks (main thread only).
 
     CasADi polls Python's signal handlers inside its integrators and aborts the
     call when a handler raises, losing the chunk in flight; this handler only
@@ -468,19 +482,22 @@ class _InterruptAtChunkEnd:
 
     def __init__(self):
         self.requested = False
-        self.previous = None
+        self.signal_name = ""
+        self.previous = {}
         if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGINT, self._handle)
+            for signum in STOP_SIGNALS:
+                self.previous[signum] = signal.signal(signum, self._handle)
 
     def _handle(self, signum, frame):
-        if self.requested:          # a second Ctrl-C: stop at once
+        if self.requested:          # a second signal: stop at once
             raise KeyboardInterrupt
         self.requested = True
+        self.signal_name = signal.Signals(signum).name
 
     def restore(self):
-        if self.previous is not None:
-            signal.signal(signal.SIGINT, self.previous)
-            self.previous = None
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+        self.previous = {}
 
 
 class _fpe_quiet:
