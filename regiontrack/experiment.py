@@ -2,13 +2,16 @@
 
 Everything is written to the output folder atomically, and results are
 saved whatever the run's outcome (completed, diverged, interrupted), so a
-failed or stopped run keeps what it had computed.
+failed or stopped run keeps what it had computed; the previous run's files
+stay until the new run has results to replace them.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,25 +43,75 @@ class ExperimentOutput:
 
 #: files a run owns in its output folder (figures: see plotting.FIGURE_NAMES)
 RUN_FILES = ("results.npz", "metrics.json", "config.resolved.yaml")
+#: prefix of the folder a run writes into before its files replace the previous run's
+STAGING_PREFIX = ".regiontrack-run-"
 
 
-def _clear_previous_run(out_dir: Path) -> None:
-    """Remove what an earlier run left in ``out_dir`` so the folder never mixes two runs."""
+def _figure_files() -> list[str]:
     from .plotting import FIGURE_NAMES
 
-    owned = list(RUN_FILES) + [f"{name}.{ext}" for name in FIGURE_NAMES for ext in ("png", "pdf")]
-    for name in owned:
-        (out_dir / name).unlink(missing_ok=True)
+    return [f"{name}.{ext}" for name in FIGURE_NAMES for ext in ("png", "pdf")]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _remove_leftovers(out_dir: Path) -> None:
+    """Remove what killed runs left behind: staging folders and ``.<file>.<pid>.tmp`` files of
+    processes that no longer exist (a running process's are left alone)."""
+    for path in out_dir.iterdir():
+        name = path.name
+        if name.startswith(STAGING_PREFIX) and path.is_dir():
+            pid = name[len(STAGING_PREFIX):]
+        elif name.startswith(".") and name.endswith(".tmp") and name.count(".") >= 3:
+            pid = name.rsplit(".", 2)[-2]
+        else:
+            continue
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+
+
+def strict_json(metrics: dict) -> str:
+    """``metrics`` as strict JSON: NaN and infinities become null, listed under ``non_finite``."""
+    notes: dict[str, str] = {}
+
+    def clean(value, path):
+        if isinstance(value, float) and not math.isfinite(value):
+            notes[path] = str(value)
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [clean(v, f"{path}[{i}]") for i, v in enumerate(value)]
+        return value
+
+    cleaned = clean(metrics, "")
+    if notes:
+        cleaned["non_finite"] = {"note": "these values were NaN or infinite; written as null", "values": notes}
+    return json.dumps(cleaned, indent=2, allow_nan=False)
 
 
 def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
                    cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
     """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
-    The config is validated and built before the folder is touched; then the
-    files of an earlier run there are removed, and each file is written to a
-    temporary name and renamed.  Results and metrics are written before the
-    figures, so an interrupted or failed plot loses nothing.
+    The config is validated and built before the folder is touched.  The run
+    writes into a staging folder inside ``out_dir``; only when it has results
+    (completed, diverged or interrupted) do its files replace the previous
+    run's, each by an atomic rename, and the previous run's figures go.  So a
+    failure before that (a compile error, Ctrl-C while compiling, a kill)
+    leaves the previous run's files as they were.  Results and metrics are
+    written before the figures, so an interrupted or failed plot loses nothing.
     """
     config = load_config(config)
     if config.fleet is not None:   # a group of vehicles: regiontrack.fleet
@@ -68,16 +121,26 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     system = build(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _clear_previous_run(out_dir)
-    resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
-    write_text_atomically(out_dir / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    simulator = Simulator(system, cache_dir=cache_dir, progress=progress)
-    results = simulator.run()
-    results.save(out_dir / "results.npz")
-    metrics = compute_metrics(config, results)
-    metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
-    metrics["regiontrack_version"] = __version__
-    write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2))
+    _remove_leftovers(out_dir)
+    staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
+    staging.mkdir(exist_ok=True)
+    try:
+        resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
+        write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
+        simulator = Simulator(system, cache_dir=cache_dir, progress=progress)
+        results = simulator.run()
+        results.save(staging / "results.npz")
+        metrics = compute_metrics(config, results)
+        metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
+        metrics["regiontrack_version"] = __version__
+        write_text_atomically(staging / "metrics.json", strict_json(metrics))
+        # the new run has results: they replace the previous run's, whose figures go too
+        for name in _figure_files():
+            (out_dir / name).unlink(missing_ok=True)
+        for name in RUN_FILES:
+            os.replace(staging / name, out_dir / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     figures = []
     if plots:
         from .plotting import save_figures
