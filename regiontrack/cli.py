@@ -1,8 +1,10 @@
-"""The ``regiontrack`` command line: run, validate, codegen.
+"""The ``regiontrack`` command line: run, validate, codegen, cache.
 
 Exit status: 0 success, 1 a run that diverged or failed (results kept),
 2 a bad config or bad arguments (a message naming the key, no traceback),
-130 interrupted (results kept).
+3 the machine cannot build (no C compiler, a bad ``CC``, a compiler that fails,
+no cache folder, a full disk), 130 interrupted by Ctrl-C, SIGTERM or SIGHUP
+(results kept).
 """
 
 from __future__ import annotations
@@ -56,6 +58,15 @@ def _parser() -> argparse.ArgumentParser:
 
     sweep_options(sub)
 
+    cache = sub.add_parser("cache", help="show or prune the compiled-C cache",
+                           description="The compiled-C cache (content-hashed; default ~/.cache/regiontrack or "
+                                       "$REGIONTRACK_CACHE).")
+    cache.add_argument("action", choices=("info", "prune"))
+    cache.add_argument("--cache-dir", help="cache folder (default: ~/.cache/regiontrack or $REGIONTRACK_CACHE)")
+    cache.add_argument("--older-than", type=float, metavar="DAYS", default=30.0,
+                       help="prune: remove entries unused for more than DAYS days (default 30)")
+    cache.add_argument("--all", action="store_true", help="prune: remove every entry")
+
     gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
     from .embedded import build_parser as embedded_options
 
@@ -100,13 +111,65 @@ def wall_time_line(w: dict) -> str:
             f"(cache hit: {bool(w.get('cache_hit'))}), simulate {w.get('simulate', 0):.2f} s")
 
 
+def _cache(args) -> int:
+    from .codegen import cache_info, prune_cache
+
+    if args.action == "info":
+        info = cache_info(args.cache_dir)
+        age = (lambda s: "-" if s is None else f"{s / 86400:.1f} days")
+        print(f"{info['path']}: {info['entries']} entries, {info['bytes'] / 2**20:.1f} MiB, "
+              f"{info['orphans']} orphaned files; last used: newest {age(info['newest_s'])} ago, "
+              f"oldest {age(info['oldest_s'])} ago")
+        return 0
+    if args.older_than < 0:
+        print("error: --older-than must be >= 0 days", file=sys.stderr)
+        return 2
+    done = prune_cache(args.cache_dir, older_than_days=args.older_than, everything=args.all)
+    print(f"{done['path']}: removed {done['entries_removed']} entries and {done['files_removed']} orphaned "
+          f"files, freed {done['bytes_freed'] / 2**20:.1f} MiB")
+    return 0
+
+
+def _stop_like_ctrl_c(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _environment_message(exc: BaseException) -> str:
+    """One line for a build problem of the machine, naming the fix."""
+    from .codegen import CompilationError
+
+    if isinstance(exc, CompilationError):
+        text = exc.stderr or str(exc)
+        if "No space left" in text:
+            return f"no space left on the device while compiling {exc.source_path}: free space or set REGIONTRACK_CACHE"
+        first = next((line for line in text.splitlines() if line.strip()), "failed")
+        return (f"the C compiler failed ({first.strip()[:200]}); source {exc.source_path}; check CC and the "
+                "compiler installation")
+    if isinstance(exc, OSError):
+        return f"{exc.strerror or exc}: {exc.filename or ''} (free space, or point REGIONTRACK_CACHE / --out elsewhere)"
+    return str(exc).splitlines()[0]
+
+
 def main(argv: list[str] | None = None) -> int:
+    import errno
+    import signal
+    import threading
+
+    from .codegen import CompilationError, EnvironmentProblem
+
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 2
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM and SIGHUP stop like Ctrl-C (results kept); the simulator honours them between chunks
+        for name in ("SIGTERM", "SIGHUP"):
+            if hasattr(signal, name):
+                signal.signal(getattr(signal, name), _stop_like_ctrl_c)
     try:
+        if args.command == "cache":
+            return _cache(args)
         if args.command == "validate":
             from .sweep import is_sweep_file
 
@@ -115,9 +178,12 @@ def main(argv: list[str] | None = None) -> int:
 
                 return validate(args.config)
             config = load_config(args.config)
+            from .diagnosis import plausibility_warnings
             from .system import build
 
-            build(config)  # the checks that need the expressions (linearity, region interior)
+            system = build(config)  # the checks that need the expressions (linearity, region interior)
+            for warning in plausibility_warnings(system):
+                print(f"warning: {args.config}: {warning}", file=sys.stderr)
             if config.fleet is not None:
                 from .fleet import build_fleet, packing_warnings
 
@@ -153,9 +219,19 @@ def main(argv: list[str] | None = None) -> int:
             return run_args(args)
     except ConfigError as exc:
         return _report_config_error(exc, getattr(args, "config", None))
+    except (EnvironmentProblem, CompilationError) as exc:
+        print(f"error: {_environment_message(exc)}", file=sys.stderr)
+        return 3
     except OSError as exc:   # e.g. --out names a file, an unwritable --cache-dir
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            print(f"error: {_environment_message(exc)}", file=sys.stderr)
+            return 3
         where = f": {exc.filename}" if exc.filename else ""
         print(f"error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except (ArithmeticError, RecursionError, MemoryError) as exc:   # a safety net: never a traceback
+        print(f"error: {getattr(args, 'config', '')}: the config's numbers cannot be handled "
+              f"({type(exc).__name__}: {str(exc)[:200]})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -50,6 +50,10 @@ import casadi
 __all__ = [
     "CACHE_FORMAT_VERSION",
     "CompilationError",
+    "EnvironmentProblem",
+    "cache_info",
+    "prune_cache",
+    "remove_orphans",
     "CompiledLibrary",
     "compile_functions",
     "default_cache_dir",
@@ -74,6 +78,11 @@ _C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 # library must not be written to one of these paths, or dlopen would return the
 # stale handle instead of the new code.
 _paths_loaded_in_this_process: set[str] = set()
+
+
+class EnvironmentProblem(RuntimeError):
+    """The machine cannot compile or cache: no C compiler, a bad ``$CC``, no home or cache folder.
+    The message names the fix."""
 
 
 class CompilationError(RuntimeError):
@@ -164,7 +173,11 @@ def default_cache_dir() -> pathlib.Path:
     xdg_cache_home = os.environ.get("XDG_CACHE_HOME")
     if xdg_cache_home:
         return pathlib.Path(xdg_cache_home).expanduser() / "regiontrack"
-    return pathlib.Path.home() / ".cache" / "regiontrack"
+    try:
+        return pathlib.Path.home() / ".cache" / "regiontrack"
+    except (RuntimeError, KeyError):
+        raise EnvironmentProblem("no folder for the compiled-C cache: HOME is not set; set HOME or "
+                                 "REGIONTRACK_CACHE (or pass --cache-dir)") from None
 
 
 # --------------------------------------------------------------------------
@@ -254,17 +267,19 @@ def find_compiler(compiler: str | None = None) -> list[str]:
         words = shlex.split(compiler)
         executable = shutil.which(words[0]) if words else None
         if executable is None:
-            raise RuntimeError(
-                f"C compiler {compiler!r} (from {origin}) was not found on PATH")
+            raise EnvironmentProblem(
+                f"C compiler {compiler!r} (from {origin}) was not found on PATH; "
+                + ("unset CC or set it to an installed compiler such as gcc" if origin == "$CC"
+                   else "name an installed compiler"))
         return [os.path.abspath(executable), *words[1:]]
     for candidate in DEFAULT_COMPILER_CANDIDATES:
         executable = shutil.which(candidate)
         if executable is not None:
             return [os.path.abspath(executable)]
-    raise RuntimeError(
+    raise EnvironmentProblem(
         "no C compiler found: $CC is not set and none of "
         f"{', '.join(DEFAULT_COMPILER_CANDIDATES)} is on PATH; "
-        "install one or pass compiler=...")
+        "install one (e.g. apt-get install gcc) or set CC")
 
 
 def compiler_version(command: Sequence[str]) -> str:
@@ -669,6 +684,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     start = time.perf_counter()
     cached = look_up_cached_library(entry_dir, name, function_names)
     if cached.functions is not None:
+        _touch(entry_dir)   # last use, for `regiontrack cache prune --older-than`
         return CompiledLibrary(
             name=name, path=cached.library_path, source_path=source_path,
             functions=cached.functions, cache_hit=True,
@@ -684,6 +700,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     compile_seconds = time.perf_counter() - start
     if corrupt_library is not None and corrupt_library != library_path:
         _remove_quietly(corrupt_library)
+    remove_orphans(entry_dir, name)
 
     start = time.perf_counter()
     loaded = load_functions(library_path, name, function_names)
@@ -694,3 +711,100 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
         name=name, path=library_path, source_path=source_path, functions=loaded,
         cache_hit=False, generate_seconds=generate_seconds,
         compile_seconds=compile_seconds, load_seconds=load_seconds, key=key)
+
+
+# --------------------------------------------------------------------------
+# Cache housekeeping: orphans, info, prune
+# --------------------------------------------------------------------------
+
+#: a temporary file of a compile this old is a leftover of a killed process (s)
+STALE_TEMPORARY_SECONDS = 3600.0
+
+
+def _touch(path: pathlib.Path) -> None:
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def remove_orphans(entry_dir: pathlib.Path, name: str) -> list[pathlib.Path]:
+    """Remove libraries of an entry that its checksum record no longer names (left by rebuilds)
+    and compile temporaries older than :data:`STALE_TEMPORARY_SECONDS`; returns what went.
+
+    A library another process still has loaded stays mapped after the unlink (POSIX), and
+    one loaded by this process is kept.
+    """
+    record = read_checksum_record(_checksum_path(entry_dir, name))
+    current = record[1] if record else None
+    removed = []
+    now = time.time()
+    for path in entry_dir.iterdir():
+        try:
+            age = now - path.stat().st_mtime
+        except OSError:
+            continue
+        # a library younger than a minute may be another process's rebuild about to be recorded
+        orphan = (path.suffix == ".so" and current is not None and path.name != current and age > 60.0
+                  and str(path) not in _paths_loaded_in_this_process)
+        if orphan or (path.name.endswith(".tmp") and age > STALE_TEMPORARY_SECONDS):
+            _remove_quietly(path)
+            removed.append(path)
+    return removed
+
+
+def _entries(root: pathlib.Path) -> list[pathlib.Path]:
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if p.is_dir() and re.fullmatch(r".+-[0-9a-f]{16}", p.name))
+
+
+def _size(path: pathlib.Path) -> int:
+    total = 0
+    for item in path.rglob("*"):
+        try:
+            total += item.stat().st_size if item.is_file() else 0
+        except OSError:
+            pass
+    return total
+
+
+def cache_info(cache_dir: str | os.PathLike | None = None) -> dict:
+    """Where the cache is, its entries, their total size and ages (s since last use)."""
+    root = (pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()).expanduser()
+    entries = _entries(root)
+    now = time.time()
+    ages = [now - e.stat().st_mtime for e in entries]
+    orphans = 0
+    for entry in entries:
+        name = entry.name.rsplit("-", 1)[0]
+        record = read_checksum_record(_checksum_path(entry, name))
+        orphans += sum(1 for p in entry.glob("*.so") if record is None or p.name != record[1])
+        orphans += sum(1 for p in entry.glob(".*.tmp"))
+    return {"path": str(root), "entries": len(entries), "bytes": sum(_size(e) for e in entries),
+            "orphans": orphans, "oldest_s": max(ages) if ages else None,
+            "newest_s": min(ages) if ages else None}
+
+
+def prune_cache(cache_dir: str | os.PathLike | None = None, *, older_than_days: float | None = None,
+                everything: bool = False) -> dict:
+    """Remove orphans from every entry, and whole entries unused for ``older_than_days`` (or all,
+    with ``everything``).  Returns counts of what went and the bytes freed."""
+    root = (pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()).expanduser()
+    removed_entries = removed_files = freed = 0
+    now = time.time()
+    for entry in _entries(root):
+        age_days = (now - entry.stat().st_mtime) / 86400.0
+        if everything or (older_than_days is not None and age_days > older_than_days):
+            freed += _size(entry)
+            shutil.rmtree(entry, ignore_errors=True)
+            removed_entries += 1
+            continue
+        for path in remove_orphans(entry, entry.name.rsplit("-", 1)[0]):
+            removed_files += 1
+    if root.is_dir():   # temporaries of killed compiles at the top level
+        for path in root.glob(".*.tmp"):
+            _remove_quietly(path)
+            removed_files += 1
+    return {"path": str(root), "entries_removed": removed_entries, "files_removed": removed_files,
+            "bytes_freed": freed}
