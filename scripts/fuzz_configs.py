@@ -46,7 +46,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
-DOCUMENTED_EXITS = (0, 1, 2, 130)
+DOCUMENTED_EXITS = (0, 1, 2, 3, 130)   # regiontrack.cli: 3 is the machine (compiler, disk)
 
 # ----------------------------------------------------------------------------- mutations
 EXTREME_NUMBERS = [0, -1, -0.0, 1e308, -1e308, 1e-320, 1e-300, 1.35e154, 1e300, 1e5, 10 ** 400, -(10 ** 30),

@@ -257,3 +257,201 @@ def test_readme_commands_run_verbatim_from_a_fresh_clone(tmp_path, cache_dir):
     ran = sh("regiontrack run configs/pipe.yaml --out results/pipe")
     assert ran.returncode == 0, ran.stderr[-2000:]
     assert np.load(clone / "results/pipe/results.npz")["t"][-1] == pytest.approx(0.5)
+
+
+# ----------------------------------------------------------------------------- defects 4 and 5: validate
+@pytest.mark.parametrize("changes, where, fragment", [
+    ({"reference__eta_o__4": "2*t"}, "reference.eta_o[4]", "reaches +-90 deg"),
+    ({"reference__eta_o__0": "1/(t-1.2345)"}, "reference.eta_o[0]", "t = 1.2345 s"),
+    ({"reference__eta_o__1": "tan(t)"}, "reference.eta_o[1]", "t = 1.5708 s"),
+    ({"reference__scaling__0": "abs(t-2.5)"}, "reference.scaling[0]", "t = 2.5 s"),
+    ({"reference__scaling__0": "1/(1 - 0.1*t)"}, "reference.scaling[0]", "t = 10 s"),
+    ({"plant": {"current": {"velocity": [0.1, 0, 0], "depth_factor": "1/(z-3)"}}}, "plant.current.depth_factor",
+     "z = 3 m"),
+])
+def test_validate_sees_poles_kinks_and_the_pitch_singularity_between_samples(tmp_path, capsys, changes, where,
+                                                                             fragment):
+    """All of these passed validate (the pole fell between the 2001 samples) and then diverged."""
+    code, err = _validate(tmp_path, capsys, _cube(**changes))
+    assert code == 2 and f"  {where}: " in err and fragment in err, err
+
+
+def test_the_singularity_search_against_known_locations():
+    from regiontrack.reference_checks import first_singularity
+
+    rng = np.random.default_rng(3)
+    for c in map(float, rng.uniform(0.5, 60, 8)):   # random pole and kink positions, none on the grid
+        for text in (f"1/(t - {c!r})", f"abs(t - {c!r})", f"sqrt(abs(t - {c!r}))", f"tan(pi/2 + (t - {c!r})/100)"):
+            found = first_singularity(text, 0.0, 65.0)
+            assert found is not None and abs(found[1] - c) < 1e-6, (text, found)
+    for smooth in ("5 + sin(0.1*t)", "3 + 0.05*t", "exp(0.05*t)", "sin(40*t)", "1/(1 + t^2)", "abs(t)", "t^3 - t"):
+        assert first_singularity(smooth, 0.0, 65.0) is None, smooth
+
+
+# ----------------------------------------------------------------------------- defect 6: the diagnosis
+def test_divergence_advice_names_the_step_when_the_step_is_the_cause(cache_dir):
+    """Kv = 5e4 N s/m on ~190 kg: |lambda| ~ 260 1/s, so RK4 at 20 ms is unstable (h |lambda| > 2.785)."""
+    import regiontrack as rt
+    from regiontrack.simulation import Simulator
+
+    from conftest import config_dict
+
+    cfg = config_dict("cube", step=0.02, output_step=0.02, duration=2.0)
+    cfg["controller"]["Kv"] = [5e4] * 3 + [20] * 3
+    results = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
+    assert results.status == "diverged"
+    assert "too large for the fastest mode" in results.message and "too high" not in results.message
+    needed = float(results.message.split("RK4 needs step < ")[1].split(" s")[0])
+    # an independent estimate: the translational mode of a mass-damper, Kv / M11
+    M11 = 190.0   # ~ odin m_T plus added mass, kg (the diagnosis reads it from the model)
+    assert 0.3 * 2.785 * M11 / 5e4 < needed < 3 * 2.785 * M11 / 5e4
+
+
+def test_divergence_advice_names_the_gains_with_physical_numbers(cache_dir):
+    """The paper's gains from the paper's start: ~2.7e4 m/s and ~1.4e7 N at t = 0; a smaller step is not
+    the answer (the old advice)."""
+    import regiontrack as rt
+    from regiontrack.simulation import Simulator
+
+    from conftest import config_dict
+
+    cfg = config_dict("paper_cube", integrator="rk4", step=1e-3, output_step=1e-3, duration=0.05)
+    system = rt.build(cfg)
+    results = Simulator(system, cache_dir=cache_dir, progress=False).run()
+    assert results.status == "diverged" and "gains are too high" in results.message
+    speed = float(results.message.split("reference speed is ")[1].split(" m/s")[0])
+    force = float(results.message.split("and the force ")[1].split(" N")[0])
+    out = system.controller(t=0.0, eta=system.x0[:6], v=system.x0[6:12], theta_hat=system.x0[12:])
+    assert speed == pytest.approx(np.linalg.norm(np.array(out["vr"]).ravel()[:3]), rel=1e-2)
+    assert force == pytest.approx(np.linalg.norm(np.array(out["tau"]).ravel()[:3]), rel=1e-2)
+    assert speed > 1e4 and force > 1e6
+
+
+def test_validate_warns_when_the_initial_reference_is_implausible(tmp_path, capsys):
+    code = main(["validate", str(CONFIGS / "paper_cube.yaml")])
+    err = capsys.readouterr().err
+    assert code == 0 and err.startswith("warning:") and "m/s" in err and " N " in err
+    assert main(["validate", str(CONFIGS / "cube.yaml")]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- nothing lost
+def test_a_failed_rerun_keeps_the_previous_results(tmp_path, capsys, monkeypatch, cache_dir):
+    """The previous run's files were deleted before compiling; a compile that fails must leave them."""
+    path = _write(tmp_path, _cube(simulation__duration=0.05))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 0
+    before = {name: (out / name).read_bytes() for name in ("results.npz", "metrics.json", "config.resolved.yaml")}
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    other = _write(tmp_path, _cube(name="rerun", simulation__duration=0.05, controller__alpha=1.5), "b.yaml")
+    code = main(["run", str(other), "--out", str(out), "--quiet", "--no-plots", "--cache-dir", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert code == 3 and err.startswith("error:") and "CC" in err and len(err.strip().splitlines()) == 1
+    assert {name: (out / name).read_bytes() for name in before} == before
+    assert sorted(p.name for p in out.iterdir()) == sorted(before)   # no staging folder left
+
+
+def test_leftovers_of_killed_runs_are_cleaned_and_a_live_runs_kept(tmp_path, capsys):
+    import os
+
+    out = tmp_path / "out"
+    out.mkdir()
+    dead = 2 ** 22 + 12345   # beyond pid_max on Linux: no such process
+    (out / f".results.npz.{dead}.tmp").write_bytes(b"partial")
+    (out / f".regiontrack-run-{dead}").mkdir()
+    (out / f".metrics.json.{os.getppid()}.tmp").write_text("{}")   # a live process's
+    (out / "mine.txt").write_text("x")
+    path = _write(tmp_path, _cube(simulation__duration=0.05))
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-plots"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(["config.resolved.yaml", "metrics.json", "mine.txt", "results.npz",
+                            f".metrics.json.{os.getppid()}.tmp"])
+
+
+def test_metrics_are_strict_json():
+    from regiontrack.experiment import strict_json
+
+    text = strict_json({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": -float("inf"), "e": 2}})
+
+    def refuse(name):
+        raise ValueError(name)
+
+    data = json.loads(text, parse_constant=refuse)   # a strict parser: NaN/Infinity are errors
+    assert data["a"] is None and data["b"] == [1.0, None] and data["c"] == {"d": None, "e": 2}
+    assert data["non_finite"]["values"] == {"a": "nan", "b[1]": "inf", "c.d": "-inf"}
+
+
+def test_sigterm_and_sighup_keep_the_samples_like_ctrl_c(tmp_path, cache_dir):
+    import signal
+    import time
+
+    import regiontrack as rt
+    from regiontrack.simulation import Simulator
+
+    from conftest import config_dict
+
+    cfg = config_dict("paper_pipe", chunk=1.0)
+    Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).compile()
+    path = _write(tmp_path, cfg)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        out = tmp_path / signal.Signals(signum).name
+        proc = subprocess.Popen([sys.executable, "-m", "regiontrack", "run", str(path), "--out", str(out),
+                                 "--no-plots", "--quiet"], stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while not any(out.rglob("config.resolved.yaml")) and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+        time.sleep(1.0)
+        proc.send_signal(signum)
+        err = proc.communicate(timeout=120)[1]
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err and signal.Signals(signum).name in err
+        with np.load(out / "results.npz") as data:
+            assert str(data["status"]) == "interrupted" and 0 < data["t"][-1] < 65
+
+
+# ----------------------------------------------------------------------------- the cache
+def test_cache_info_and_prune_remove_orphans_and_old_entries(tmp_path, capsys):
+    import os
+    import time
+
+    from regiontrack.codegen import cache_info, compile_functions
+
+    from test_codegen import make_rk4_step
+
+    cache = tmp_path / "cache"
+    library = compile_functions([make_rk4_step()], "rt_prune", cache_dir=cache)
+    entry = library.path.parent
+    orphan = entry / "rt_prune-deadbeef.so"
+    orphan.write_bytes(b"old rebuild")
+    stale = entry / ".rt_prune-x.so.tmp"
+    stale.write_bytes(b"killed compile")
+    old = time.time() - 7200
+    for p in (orphan, stale):
+        os.utime(p, (old, old))
+    info = cache_info(cache)
+    assert info["entries"] == 1 and info["orphans"] == 2 and info["bytes"] > 0
+    assert main(["cache", "info", "--cache-dir", str(cache)]) == 0
+    assert "1 entries" in capsys.readouterr().out
+    assert main(["cache", "prune", "--cache-dir", str(cache)]) == 0
+    assert not orphan.exists() and not stale.exists() and library.path.exists()
+    os.utime(entry, (time.time() - 40 * 86400,) * 2)
+    assert main(["cache", "prune", "--cache-dir", str(cache), "--older-than", "30"]) == 0
+    assert not entry.exists() and "removed 1 entries" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- docs/config.md
+def test_config_reference_matches_the_schema():
+    """docs/config.md is generated from the pydantic schema; regenerate it when the schema changes:
+    `.venv/bin/python -m regiontrack.config_docs > docs/config.md`."""
+    from regiontrack import config as schema
+    from regiontrack.config_docs import render, undocumented
+
+    assert undocumented() == [], "keys without a unit/meaning in regiontrack/config_docs.NOTES"
+    text = (ROOT / "docs/config.md").read_text()
+    assert text == render(), "docs/config.md is stale: regenerate it"
+    # independent of the renderer: every field name of every model appears as a key row
+    for model in (schema.Config, schema.SimulationConfig, schema.SanityConfig, schema.BoxConfig,
+                  schema.DepthBandConfig, schema.ReferenceConfig, schema.ControllerConfig):
+        for name in model.model_fields:
+            assert f"| `{name}` |" in text, (model.__name__, name)
+    assert "scaled by S(t)" in text and "1/m^2" in text
