@@ -129,6 +129,23 @@ NOTES = {
     "RigidBodyConfig.center_of_gravity": "m, r_g, body frame",
     "HydrostaticsConfig.weight": "N", "HydrostaticsConfig.buoyancy": "N",
     "HydrostaticsConfig.center_of_buoyancy": "m, r_b, body frame",
+    "ThrusterConfig.thrust_curve": "polynomial coefficients of the thrust F(u) (N) of the command u",
+    "ThrusterConfig.curve_compensated": "invert the thrust curve in the loop (else leave it uncompensated)",
+    "Config.fleet": "a group of vehicles in the common region (docs/fleet.md)",
+    "FleetConfig.count": "N identical vehicles", "FleetConfig.min_distance": "m, r: the pair potential acts "
+                                                                           "below this distance",
+    "FleetConfig.neighbour_radius": "m, r_N >= r (default r)",
+    "FleetConfig.pair_gain": "k of Q_ij = k/2 max(0, r^2 - |p_i - p_j|^2)^2 (1/m^4 per unit of v_r)",
+    "FleetConfig.gamma": "pair gain in v_r (1/s; default controller.alpha)",
+    "FleetConfig.neighbours": "`all`, or the k nearest at t = 0", "FleetConfig.initial": "start positions",
+    "FleetConfig.vehicles": "one entry per vehicle (overrides)",
+    "FleetInitialConfig.layout": "`grid`, `random` or `list`", "FleetInitialConfig.center": "m, earth frame",
+    "FleetInitialConfig.spacing": "m between grid neighbours", "FleetInitialConfig.extent": "m, random cube half-width",
+    "FleetInitialConfig.seed": "random layout seed", "FleetInitialConfig.positions": "m, earth frame, one per vehicle",
+    "FleetVehicleConfig.name": "a label", "FleetVehicleConfig.preset": "this vehicle's preset",
+    "FleetVehicleConfig.eta": "eta(0): m, rad (earth frame)", "FleetVehicleConfig.v": "v(0): m/s, rad/s (body frame)",
+    "FleetVehicleConfig.parameters": "overrides of vehicle.parameters (SI)",
+    "FleetVehicleConfig.hull_radius": "m",
 }
 #: per region type: what its numbers mean.  Units of kp follow from eq. (10)-(11): alpha (1/s) times
 #: dXi = sum kp max(0, f) df/d dEtaS is a velocity, so kp f |df/d dEtaS| is a length (m) or angle (rad)
