@@ -129,7 +129,7 @@ NOTES = {
     "RigidBodyConfig.center_of_gravity": "m, r_g, body frame",
     "HydrostaticsConfig.weight": "N", "HydrostaticsConfig.buoyancy": "N",
     "HydrostaticsConfig.center_of_buoyancy": "m, r_b, body frame",
-    "ThrusterConfig.thrust_curve": "polynomial coefficients of the thrust F(u) (N) of the command u",
+    "ThrusterConfig.thrust_curve": "N: coefficients c_1, c_2, ... of the thrust F(u) = sum c_k u^k of the command u in [-1, 1]",
     "ThrusterConfig.curve_compensated": "invert the thrust curve in the loop (else leave it uncompensated)",
     "Config.fleet": "a group of vehicles in the common region (docs/fleet.md)",
     "FleetConfig.count": "N identical vehicles", "FleetConfig.min_distance": "m, r: the pair potential acts "

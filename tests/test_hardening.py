@@ -218,7 +218,7 @@ def test_the_fuzzers_judge_flags_what_it_must():
     """The judge itself: a traceback, an undocumented status, exit 1 without results are problems."""
     fuzz = _fuzzer()
     assert fuzz._judge("validate", None, "", "Traceback ...\nValueError: x", None).startswith("traceback")
-    assert fuzz._judge("validate", 3, "", "", None).startswith("undocumented")
+    assert fuzz._judge("validate", 4, "", "", None).startswith("undocumented")
     assert fuzz._judge("validate", 2, "oops", "", None).startswith("exit 2 without")
     assert fuzz._judge("run", 1, "diverged", "", Path("/nonexistent")).startswith("exit 1 without a loadable")
     assert fuzz._judge("validate", 2, "error: invalid config", "", None) == ""
