@@ -43,10 +43,10 @@ from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..config import ConfigError, _UniqueKeyLoader, format_validation_error, load_config
+from ..config import ConfigError, format_validation_error, load_config
+from ..config_source import SourceError, read_yaml
 
 __all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file", "parse_key_path",
            "set_key_path", "get_key_path", "STATE_KEYS"]
@@ -307,8 +307,8 @@ class Sweep:
 def is_sweep_file(path: str | Path) -> bool:
     """True for a YAML mapping with a ``base`` key (configs have none)."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
+        data = read_yaml(Path(path))
+    except (OSError, SourceError):
         return False
     return isinstance(data, dict) and "base" in data
 
@@ -330,9 +330,9 @@ def load_sweep_file(source: str | Path | dict, *, check_values: bool = True) -> 
         if not path.is_file():
             raise ConfigError([("", f"no such sweep file: {path}")], origin)
         try:
-            data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
-        except yaml.YAMLError as exc:
-            raise ConfigError([("", f"not valid YAML: {exc}")], origin) from None
+            data = read_yaml(path)   # UTF-8, YAML 1.2 floats, duplicate keys, bounded nesting and aliases
+        except SourceError as exc:
+            raise ConfigError([("", str(exc))], origin) from None
     else:
         data = source
     if not isinstance(data, dict):
