@@ -70,11 +70,13 @@ NOTES = {
     "InitialStateConfig.eta": "eta(0): m (earth frame, NED) and rad; constant expressions such as `pi/18`",
     "InitialStateConfig.v": "v(0): m/s (surge, sway, heave) and rad/s (roll, pitch, yaw rates), body frame",
     "SimulationConfig.duration": "s; a whole number of output steps",
-    "SimulationConfig.integrator": "`rk4` (fixed step, compiled loop) or `cvodes` (stiff BDF)",
+    "SimulationConfig.integrator": "`rk4` (fixed step, compiled loop), `cvodes` (stiff BDF), `dop853` (compiled "
+                                   "embedded RK 8(5,3)) or `auto` (dop853, CVODES BDF while stiff; what `regiontrack "
+                                   "run` uses for an rk4 config certain to diverge)",
     "SimulationConfig.step": "s, the RK4 step; output_step must be a multiple",
     "SimulationConfig.output_step": "s between saved samples",
-    "SimulationConfig.rtol": "cvodes relative tolerance (dimensionless, < 1)",
-    "SimulationConfig.atol": "cvodes absolute tolerance (units of each state: m, rad, m/s, ...)",
+    "SimulationConfig.rtol": "cvodes/dop853/auto relative tolerance (dimensionless, < 1)",
+    "SimulationConfig.atol": "cvodes/dop853/auto absolute tolerance (units of each state: m, rad, m/s, ...)",
     "SimulationConfig.max_num_steps": "cvodes steps per output interval",
     "SimulationConfig.chunk": "s of simulated time per call into C (default 1 s rk4, 5 s cvodes); bounded so "
                               "that a call holds at most 100,000 samples",
