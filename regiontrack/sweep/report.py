@@ -1,6 +1,7 @@
 """summary.md (a jinja2 template filled from the rows) and the sweep's figures.
 
-- ``success_by_axis.png``: success rate against every swept scalar (binned when it takes many values);
+- ``success_by_axis.png``: success rate and median settle time against every swept scalar (binned when
+  it takes many values);
 - ``settle_times.png``: distribution of the settle time of the successful runs;
 - ``reproduce/run-NNNNNN.yaml``: the full config of each of the worst runs, for ``regiontrack run``.
 """
@@ -35,13 +36,15 @@ def _position_error(frame):
 
 
 def worst_runs(frame, n: int = N_WORST):
-    """The ``n`` worst rows: not completed, then ending outside (largest error), then slowest to settle."""
+    """The ``n`` worst rows: not completed, then ending outside (largest final position error first),
+    then the successful ones slowest to settle."""
     ok = success_mask(frame).to_numpy()
     completed = (frame["status"] == "completed").to_numpy()
     rank = np.where(~completed, 0, np.where(~ok, 1, 2))
     error = np.nan_to_num(_position_error(frame), nan=np.inf)
     settle = np.asarray(frame[SETTLE] if SETTLE in frame else np.zeros(len(frame)), dtype=float)
-    order = np.lexsort((frame["run_id"].to_numpy(), -np.nan_to_num(settle, nan=0.0), -error, rank))
+    within = np.where(rank == 1, -error, np.where(rank == 2, -np.nan_to_num(settle, nan=0.0), 0.0))
+    order = np.lexsort((frame["run_id"].to_numpy(), within, rank))
     return frame.iloc[order[:n]]
 
 
@@ -65,10 +68,11 @@ def _success_by_axis(frame, columns, path: Path) -> bool:
     if not columns:
         return False
     ok = success_mask(frame).to_numpy()
+    settle = np.asarray(frame[SETTLE] if SETTLE in frame else np.full(len(frame), np.nan), dtype=float)
     n = len(columns)
     ncol = min(3, n)
     nrow = math.ceil(n / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.0 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.0 * nrow), squeeze=False)
     for ax, col in zip(axes.flat, columns):
         values = frame[col]
         distinct = values.nunique()
@@ -79,23 +83,32 @@ def _success_by_axis(frame, columns, path: Path) -> bool:
             rate = [ok[which == b].mean() if np.any(which == b) else np.nan for b in range(10)]
             count = [int(np.sum(which == b)) for b in range(10)]
             centres = 0.5 * (edges[1:] + edges[:-1])
+            members = [which == b for b in range(10)]
             ax.bar(centres, np.array(rate) * 100, width=0.9 * (edges[1] - edges[0]), color="tab:blue")
             for c, r, k in zip(centres, rate, count):
                 if k:
                     ax.text(c, (r if np.isfinite(r) else 0) * 100 + 1, str(k), ha="center", fontsize=6)
         else:
             labels = sorted(values.unique(), key=lambda v: (str(type(v)), v))
-            rate = [ok[(values == v).to_numpy()].mean() for v in labels]
-            ax.bar(range(len(labels)), np.array(rate) * 100, color="tab:blue")
-            ax.set_xticks(range(len(labels)), [f"{v:.3g}" if isinstance(v, float) else str(v) for v in labels],
+            members = [(values == v).to_numpy() for v in labels]
+            rate = [ok[m].mean() for m in members]
+            centres = np.arange(len(labels))
+            ax.bar(centres, np.array(rate) * 100, color="tab:blue")
+            ax.set_xticks(centres, [f"{v:.3g}" if isinstance(v, float) else str(v) for v in labels],
                           rotation=30, fontsize=7)
+        median = [np.median(settle[m & ok]) if np.any(m & ok) else np.nan for m in members]
+        twin = ax.twinx()
+        twin.plot(centres, median, "o-", color="tab:orange", ms=3)
+        twin.set_ylabel("median settle time (s)", color="tab:orange", fontsize=8)
+        twin.set_ylim(bottom=0)
         ax.set_ylim(0, 105)
         ax.set_xlabel(col, fontsize=8)
         ax.set_ylabel("success (%)")
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[n:]:
         ax.set_visible(False)
-    fig.suptitle("success rate against each swept value (numbers: runs per bin)", fontsize=9)
+    fig.suptitle("success rate (bars; numbers: runs per bin) and median settle time of the successful runs "
+                 "(line) against each swept value", fontsize=9)
     fig.tight_layout()
     _save(fig, path)
     return True
@@ -151,12 +164,14 @@ def write_summary(out_dir: Path, sweep, frame, stats: dict) -> Path:
     out_dir = Path(out_dir)
     figures = []
     if _success_by_axis(frame, _axis_columns(frame, sweep), out_dir / "success_by_axis.png"):
-        figures.append({"file": "success_by_axis.png", "title": "success rate against each swept value"})
+        figures.append({"file": "success_by_axis.png", "title": "success rate and median settle time against each swept value"})
     if _settle_times(frame, out_dir / "settle_times.png"):
         figures.append({"file": "settle_times.png", "title": "settle times"})
     ok = success_mask(frame)
     reproduce = out_dir / "reproduce"
     reproduce.mkdir(exist_ok=True)
+    for stale in reproduce.glob("run-*.yaml"):   # the worst runs of an earlier invocation
+        stale.unlink()
     worst = []
     runs = {r.run_id: r for r in sweep.runs([int(i) for i in worst_runs(frame)["run_id"]])}
     for _, row in worst_runs(frame).iterrows():
