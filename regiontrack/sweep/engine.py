@@ -244,11 +244,10 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
         except (ConfigError, ValueError, KeyError) as exc:
             text = str(exc).replace("\n", " ")
             rows[run_id] = _row(task, run, "invalid", f"initial state: {text[:300]}", {}, 0.0)
-    results = _simulate(runtime, [x0 for _, x0, _ in prepared])
-    per_run = (time.perf_counter() - start) / max(len(task["runs"]), 1)
     from ..metrics import compute_metrics
 
-    for (run, x0, state), result in zip(prepared, results):
+    finished = []
+    for (run, x0, state), result in zip(prepared, _simulate(runtime, [x0 for _, x0, _ in prepared])):
         try:
             metrics = compute_metrics(runtime.config, result)
             status, message = result.status, result.message
@@ -257,27 +256,30 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
         except Exception as exc:   # a metric that cannot be computed must not lose the sweep
             metrics, status, message = {}, "failed", f"metrics failed: {type(exc).__name__}: {exc}"
         cfg = dict(task["config"], initial_state=state)
-        rows[run[0]] = _row(task, run, status, message, metrics, per_run, config_hash(cfg))
+        rows[run[0]] = _row(task, run, status, message, metrics, 0.0, config_hash(cfg))
+        finished.append(run[0])
+        del result
+    per_run = (time.perf_counter() - start) / max(len(task["runs"]), 1)
+    for run_id in finished:
+        rows[run_id]["wall_s"] = per_run
     return [rows[run[0]] for run in task["runs"]]
 
 
 def _simulate(runtime: _GroupRuntime, x0s: list[np.ndarray]):
-    """Results of each x0: batched through ``rollout_batch`` where it exists, else one Simulator run each."""
+    """Results of each x0, one at a time (a generator: one run's outputs in memory at once), batched
+    through ``rollout_batch`` where it exists, else one Simulator run each."""
     if not x0s:
-        return []
+        return
     if runtime.batch_call is not None:
-        out = []
         for i in range(0, len(x0s), runtime.batch):
-            out += _rollout_batch(runtime, x0s[i:i + runtime.batch])
-        return out
+            yield from _rollout_batch(runtime, x0s[i:i + runtime.batch])
+        return
     from ..simulation import Simulator
 
-    out = []
     for x0 in x0s:
         simulator = Simulator(dataclasses.replace(runtime.system, x0=x0), progress=False)
         simulator.library = runtime.simulator.library
-        out.append(simulator.run())
-    return out
+        yield simulator.run()
 
 
 def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
@@ -333,18 +335,15 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
         done += take
     simulate_s = (time.perf_counter() - start) / n
     tol = system.config.metrics.entry_tolerance
-    results = []
-    for j in range(n):
+    for j in range(n):   # the outputs of one run at a time
         h = history[j, :end[j]]
         t, x = h[:, -1], h[:, :-1]
         post = time.perf_counter()
         outputs = sim._outputs(sim.library, t, x)
         timings = {"simulate": simulate_s, "outputs": time.perf_counter() - post}
         inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]   # as in Simulator.run
-        results.append(Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
-                               status=status[j], message=message[j], timings=timings, inside=inside,
-                               entry_tolerance=tol))
-    return results
+        yield Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names, status=status[j],
+                      message=message[j], timings=timings, inside=inside, entry_tolerance=tol)
 
 
 def _save_trajectory(folder: Path, run_id: int, result, decimate: int) -> None:
