@@ -170,7 +170,8 @@ def test_diverging_runs_are_rows_and_do_not_disturb_their_batch(tmp_path, cache_
     path = _sweep(tmp_path, runs=1, random={}, grid={"initial_state.eta[0]": [5.2, 9.0, 5000.0]},
                   overrides={"simulation.duration": 3.0, "simulation.sanity.max_speed": 0.3,
                              "initial_state.eta": [5.0, -1.0, 3.0, 0.0, 0.0, 0.0]})
-    out = rt.run_sweep(path, tmp_path / "d", workers=1, batch=3, summary=False, cache_dir=cache_dir)
+    out = rt.run_sweep(path, tmp_path / "d", workers=1, batch=3, summary=False, cache_dir=cache_dir,
+                       save_trajectories=True, decimate=7)
     frame = out.frame
     assert list(frame["status"]) == ["completed", "diverged", "diverged"]
     assert "exceeds simulation.sanity.max_speed" in frame["message"][1]
@@ -180,6 +181,14 @@ def test_diverging_runs_are_rows_and_do_not_disturb_their_batch(tmp_path, cache_
         different = [k for k, v in oracle.items() if not _same(v, frame.iloc[run_id][k])]
         assert not different, different
     assert 0 < frame["simulated_s"][1] < 3.0
+    # --save-trajectories: every 7th sample and the last, the same as the run alone
+    alone = Simulator(rt.build(rt.load_config(run_config(path, 1))), progress=False).run()
+    saved = np.load(tmp_path / "d" / "trajectories" / "run-000001.npz")
+    keep = np.unique(np.r_[np.arange(0, len(alone.t), 7), len(alone.t) - 1])
+    np.testing.assert_array_equal(saved["t"], alone.t[keep])
+    np.testing.assert_array_equal(saved["eta"], alone.eta[keep])
+    np.testing.assert_array_equal(saved["tau"], alone.outputs["tau"][keep])
+    assert str(saved["status"]) == "diverged"
 
 
 @pytest.mark.parametrize("fields, key, reason", [
