@@ -154,12 +154,30 @@ class _GroupRuntime:
         self.system = build(self.config)
         self.simulator = Simulator(self.system, progress=False)
         self.simulator.library = library
+        self.simulator._reference = _SharedReference(self.simulator._reference)
         self.batch = batch
         self.batch_call = None
         if "rollout_batch" in library.functions:
             from ..simulation import ZeroCopyCall
 
             self.batch_call = ZeroCopyCall(library["rollout_batch"])
+
+
+class _SharedReference:
+    """eta_o at a chunk's sample times (the Simulator's sanity check), evaluated once per chunk for
+    all the runs of a batch, which share the times (measured: 0.6 of the 1.5 s the checks took for
+    25 runs of the cube)."""
+
+    def __init__(self, function):
+        self.function = function
+        self.key = None
+        self.value = None
+
+    def __call__(self, times):
+        key = np.asarray(times).tobytes()
+        if key != self.key:
+            self.key, self.value = key, self.function(times)
+        return self.value
 
 
 _RUNTIMES: dict[str, _GroupRuntime] = {}   # per worker process: group key -> runtime
