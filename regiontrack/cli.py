@@ -151,22 +151,32 @@ def _environment_message(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import errno
     import signal
     import threading
-
-    from .codegen import CompilationError, EnvironmentProblem
 
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 2
+    previous = {}
     if threading.current_thread() is threading.main_thread():
         # SIGTERM and SIGHUP stop like Ctrl-C (results kept); the simulator honours them between chunks
         for name in ("SIGTERM", "SIGHUP"):
             if hasattr(signal, name):
-                signal.signal(getattr(signal, name), _stop_like_ctrl_c)
+                previous[name] = signal.signal(getattr(signal, name), _stop_like_ctrl_c)
+    try:
+        return _dispatch(args, parser)
+    finally:
+        for name, handler in previous.items():
+            signal.signal(getattr(signal, name), handler)
+
+
+def _dispatch(args, parser) -> int:
+    import errno
+
+    from .codegen import CompilationError, EnvironmentProblem
+
     try:
         if args.command == "cache":
             return _cache(args)
