@@ -42,6 +42,7 @@ FiniteFloat = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE, allow_
 MAX_SAMPLES = 2_000_000          # saved samples of a run (duration / output_step)
 MAX_CHUNK_SAMPLES = 100_000      # samples per call into C (chunk / output_step)
 MAX_STEPS_PER_SAMPLE = 1_000_000  # RK4 steps per saved sample (output_step / step)
+MAX_REGIONS = 500                # region entries in a list (each is compiled into every RK4 step)
 
 
 
@@ -385,7 +386,7 @@ class HalfSpaceConfig(_RegionBase):
 
 class IntersectionConfig(_RegionBase):
     type: Literal["intersection"]
-    regions: list["RegionConfig"] = Field(min_length=1)
+    regions: list["RegionConfig"] = Field(min_length=1, max_length=MAX_REGIONS)
 
 
 RegionConfig = Annotated[
@@ -829,7 +830,7 @@ class Config(_Strict):
     adaptation: AdaptationConfig = Field(default_factory=AdaptationConfig)
     controller: ControllerConfig
     reference: ReferenceConfig
-    regions: list[RegionConfig] = Field(min_length=1)
+    regions: list[RegionConfig] = Field(min_length=1, max_length=MAX_REGIONS)
     initial_state: InitialStateConfig
     simulation: SimulationConfig
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
