@@ -230,7 +230,7 @@ def plot_parameters(config: Config, results: Results, theta_true: np.ndarray):
         ax.plot(results.t, results.theta_hat[:, i] / scale[i], label=name)
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     ratios = results.theta_hat / scale
-    if np.nanmax(np.abs(ratios)) > 20:  # wind-up (e.g. the paper's gains): keep small values readable
+    if ratios.size and np.nanmax(np.abs(ratios)) > 20:  # wind-up (the paper's gains): keep small values readable
         ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("theta_hat / theta_d")

@@ -349,7 +349,7 @@ def run_case(case: Case, workdir: Path, *, allow_run: bool, run_duration: float,
         path.write_text(yaml.safe_dump(cfg, sort_keys=False))
         out = workdir / f"out{case.index}"
         start = time.perf_counter()
-        code, err, tb = _call_cli(["run", str(path), "--out", str(out), "--no-plots", "--quiet"], timeout)
+        code, err, tb = _call_cli(["run", str(path), "--out", str(out), "--quiet"], timeout)
         if code == 2 and err.startswith("error:"):
             pass   # e.g. the cut duration is not a whole number of steps: still a clean refusal
         outcomes.append(Outcome(case, "run", code, err, _judge("run", code, err, tb, out),
