@@ -137,8 +137,10 @@ def test_help_is_there_for_a_newcomer():
         assert word in proc.stdout
 
 
-def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir):
-    """A real SIGINT while CVODES integrates: exit 130, status interrupted, samples kept."""
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir, signal_name):
+    """A real SIGINT (or SIGTERM, SIGHUP: issue 9) while CVODES integrates: exit 130, status
+    interrupted, samples kept."""
     import signal
     import time
 
@@ -151,15 +153,16 @@ def test_ctrl_c_during_a_stiff_run_keeps_the_finished_chunks(tmp_path, cache_dir
     proc = subprocess.Popen([sys.executable, "-m", "regiontrack", "run", str(path), "--out", str(out),
                              "--no-plots", "--quiet"], stderr=subprocess.PIPE, text=True)
     # imports + build take ~2 s (more on a busy machine); the 65 s of stiff integration ~8 s more.
-    # The resolved config is written just before the integration starts.
+    # The resolved config is written (to a staging folder in out) just before the integration starts.
     deadline = time.monotonic() + 60
     while not any(out.rglob("config.resolved.yaml")) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.1)
     time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(getattr(signal, signal_name))
     err = proc.communicate(timeout=120)[1]
     assert proc.returncode == 130, err
     assert "Traceback" not in err
+    assert signal_name in err or signal_name == "SIGINT"
     data = np.load(out / "results.npz")
     assert str(data["status"]) == "interrupted"
     assert 0 < data["t"][-1] < 65 and np.all(np.isfinite(data["eta"]))

@@ -381,34 +381,6 @@ def test_metrics_are_strict_json():
     assert data["non_finite"]["values"] == {"a": "nan", "b[1]": "inf", "c.d": "-inf"}
 
 
-def test_sigterm_and_sighup_keep_the_samples_like_ctrl_c(tmp_path, cache_dir):
-    import signal
-    import time
-
-    import regiontrack as rt
-    from regiontrack.simulation import Simulator
-
-    from conftest import config_dict
-
-    cfg = config_dict("paper_pipe", chunk=1.0)
-    Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).compile()
-    path = _write(tmp_path, cfg)
-    for signum in (signal.SIGTERM, signal.SIGHUP):
-        out = tmp_path / signal.Signals(signum).name
-        proc = subprocess.Popen([sys.executable, "-m", "regiontrack", "run", str(path), "--out", str(out),
-                                 "--no-plots", "--quiet"], stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 60
-        while not any(out.rglob("config.resolved.yaml")) and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.1)
-        time.sleep(1.0)
-        proc.send_signal(signum)
-        err = proc.communicate(timeout=120)[1]
-        assert proc.returncode == 130, err
-        assert "Traceback" not in err and signal.Signals(signum).name in err
-        with np.load(out / "results.npz") as data:
-            assert str(data["status"]) == "interrupted" and 0 < data["t"][-1] < 65
-
-
 # ----------------------------------------------------------------------------- the cache
 def test_cache_info_and_prune_remove_orphans_and_old_entries(tmp_path, capsys):
     import os
@@ -455,3 +427,19 @@ def test_config_reference_matches_the_schema():
         for name in model.model_fields:
             assert f"| `{name}` |" in text, (model.__name__, name)
     assert "scaled by S(t)" in text and "1/m^2" in text
+
+
+@pytest.mark.parametrize("compiler_output, fragment", [
+    ("fatal error: cannot write: No space left on device", "no space left"),
+    ("cc1: internal compiler error: Segmentation fault", "the C compiler failed"),
+])
+def test_a_failing_compiler_is_one_line_exit_3(tmp_path, capsys, monkeypatch, compiler_output, fragment):
+    """A full disk during compile, or a broken compiler: one line naming the fix, exit 3."""
+    fake = tmp_path / "fakecc"
+    fake.write_text(f"#!/bin/sh\necho '{compiler_output}' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    path = _write(tmp_path, _cube(name="fakecc", simulation__duration=0.05))
+    code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--cache-dir", str(tmp_path / "c")])
+    err = capsys.readouterr().err
+    assert code == 3 and err.startswith("error:") and fragment in err and len(err.strip().splitlines()) == 1, err
