@@ -87,9 +87,11 @@ def plot_errors(config: Config, results: Results, window: float | None = None):
 
 
 def _sphere_wire(ax, center, radius, **kw):
+    """A wire sphere, or an axis-aligned ellipsoid when ``radius`` holds three semi-axes."""
+    a, b, c = np.broadcast_to(np.asarray(radius, dtype=float), (3,))
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
-    ax.plot_wireframe(center[0] + radius * np.cos(u) * np.sin(v), center[1] + radius * np.sin(u) * np.sin(v),
-                      center[2] + radius * np.cos(v), **kw)
+    ax.plot_wireframe(center[0] + a * np.cos(u) * np.sin(v), center[1] + b * np.sin(u) * np.sin(v),
+                      center[2] + c * np.cos(v), **kw)
 
 
 def _box_wire(ax, center, half, **kw):
@@ -115,6 +117,11 @@ def _draw_regions(ax, config: Config, eta_o: np.ndarray, S: np.ndarray, color):
             elif r.type == "sphere" and set(r.coordinates) == {"x", "y", "z"}:
                 center = np.asarray(r.center or [0.0] * 3)
                 _sphere_wire(ax, eta_o[:3] + center / S[:3], r.radius / S[0], color=color, lw=0.4, alpha=0.6)
+            elif r.type == "ellipsoid" and set(r.coordinates) == {"x", "y", "z"}:
+                center = dict(zip(r.coordinates, r.center or [0.0] * 3))
+                axes = dict(zip(r.coordinates, r.semi_axes))
+                _sphere_wire(ax, eta_o[:3] + np.array([center[c] for c in "xyz"]) / S[:3],
+                             np.array([axes[c] for c in "xyz"]) / S[:3], color=color, lw=0.4, alpha=0.6)
             elif r.type == "intersection":
                 walk(r.regions)
 

@@ -282,3 +282,25 @@ def test_divergence_names_the_vehicle():
         bad[column] = value
         row, reason = sim._first_divergent(np.vstack([clean, bad]))
         assert row == 1 and reason.startswith(words), reason
+
+
+@pytest.mark.parametrize("count", [1, 2, 5, 8, 27])
+def test_layouts_keep_their_spacing(count):
+    from regiontrack.fleet.layout import initial_positions
+
+    base = minimal_config(fleet={"count": count, "min_distance": 1.0, "pair_gain": 1,
+                                 "initial": {"layout": "grid", "spacing": 1.3, "center": [1, 2, 3]}})
+    grid = initial_positions(rt.load_config(base))
+    assert grid.shape == (count, 3) and np.allclose(grid.mean(axis=0), [1, 2, 3])
+    if count > 1:
+        d = np.linalg.norm(grid[:, None] - grid[None], axis=2)[np.triu_indices(count, 1)]
+        assert d.min() == pytest.approx(1.3)
+    base["fleet"]["initial"] = {"layout": "random", "seed": 4}
+    first, again = (initial_positions(rt.load_config(base)) for _ in range(2))
+    assert np.array_equal(first, again)
+    if count > 1:
+        assert np.linalg.norm(first[:, None] - first[None], axis=2)[np.triu_indices(count, 1)].min() >= 1.0
+    if count > 8:
+        base["fleet"]["initial"] = {"layout": "random", "extent": 0.5}
+        with pytest.raises(rt.ConfigError, match="fleet.initial.extent"):
+            initial_positions(rt.load_config(base))

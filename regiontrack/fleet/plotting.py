@@ -124,6 +124,7 @@ def plot_fleet_pipe(config: Config, results: FleetResults):
     colors = _colors(results.count)
     ax3d.lines[0].set_label(results.vehicle_names[0])
     ax2.lines[0].set_label(results.vehicle_names[0])
+    ax2.lines[1].set_color("k")   # the contact line, apart from the vehicles' colours
     worst = np.inf
     for i in range(results.count):
         eta = results.eta[:, i]
