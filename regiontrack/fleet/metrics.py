@@ -46,7 +46,9 @@ def compute_fleet_metrics(config: Config, results: FleetResults, weight: float =
     lyapunov.update(
         note="V of eq. (G7); V' = (G8) may be positive while the region shrinks and a pair term is active "
              "(the shrink work); non_increasing checks V itself",
-        max_shrink_work=float(out["shrink_work"].max()) if "shrink_work" in out else 0.0,
+        max_shrink_term=float((-out["shrink_work"]).max()),
+        shrink_term_note="largest value of the last term of (G8), -(gamma/alpha) sum_i rho_i' S^-1 S' dEta_i "
+                         "(>= 0 while a shrinking region presses pairs together)",
         integrated_identity_gap=float(gap.max() / max(np.abs(V).max(), 1e-300)),
         integrated_identity_note="max |V(t) - V(0) - integral of (G8)| / max |V| (trapezoid at the output "
                                  "step, so it measures sampling as well as the identity)")
@@ -67,6 +69,7 @@ def compute_fleet_metrics(config: Config, results: FleetResults, weight: float =
             "min_distance_m": fleet.min_distance,
             "min_over_r": float(distance[k, p] / fleet.min_distance),
             "time_below_r_s": _integral(t, below),
+            "time_below_0.99r_s": _integral(t, (distance < 0.99 * fleet.min_distance).any(axis=1).astype(float)),
             "final_min_m": float(distance[-1].min()),
             "interacting_pairs": len(results.pairs),
         }
