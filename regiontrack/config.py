@@ -417,8 +417,9 @@ NonNegativeSix = Annotated[list[Annotated[float, Field(ge=0, allow_inf_nan=False
 class DampingScheduleConfig(_Strict):
     """Region-scheduled damping Kv(eta, t) = Kv_in + (Kv - Kv_in) w (see :mod:`regiontrack.damping`).
 
-    w is 0 deeper than ``width`` inside every region function and 1 on and outside any
-    boundary (a C^1 blend of the region functions); off (``null``) by default.
+    w is a C^1 blend of the region functions across a layer of depth ``width`` just inside
+    (``layer: inside``) or just outside (``outside``) the boundary: 0 on the inner side, 1 on the
+    outer side; off (``null``) by default.
     """
 
     #: Kv_in: the damping deep inside the region (6 entries >= 0; Kv itself applies outside)
@@ -426,6 +427,10 @@ class DampingScheduleConfig(_Strict):
     #: the blend layer's depth inside the boundary, in the units of the region's coordinates (m, rad):
     #: one number for every region, or one per entry of ``regions``
     width: Union[PositiveFloat, list[PositiveFloat]]
+    #: where the blend layer lies: ``inside`` (w = 1 on the boundary, 0 deeper than ``width`` inside) or
+    #: ``outside`` (w = 0 on and inside the boundary, 1 beyond ``width`` outside). The paper's law parks
+    #: the vehicle on the boundary, so only ``outside`` relaxes the damping where it ends up.
+    layer: Literal["inside", "outside"] = "inside"
     #: optional smooth dead band on the sliding vector inside the region (units of v: m/s, rad/s;
     #: one number or 6): the inside damping acts on s - b tanh(s / b) instead of s
     dead_band: Union[PositiveFloat, PositiveSix, None] = None

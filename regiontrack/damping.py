@@ -8,13 +8,14 @@ tracker does.  The scheduled law replaces -Kv s by
     -Kv(eta, t) s,   Kv(eta, t) = Kv_in + (Kv_out - Kv_in) w(eta, t)           (docs/energy_aware.md, eq. E1)
 
 with Kv_out = ``controller.Kv`` and Kv_in = ``controller.damping_schedule.inside``.
-The blend w is 0 deeper than a width inside every region function and 1 on and
-outside any boundary:
+The blend w is a C^1 function of the region functions, 0 on the inner and 1 on the
+outer side of a layer of depth width_i at each boundary:
 
     sigma_i = f_i / sqrt(|df_i/d eta|^2 + eps^2)        first-order signed distance to f_i = 0 (m, rad)   (E2)
-    u_i     = clip(1 + sigma_i / width_i, 0, 1)
-    w_i     = 3 u_i^2 - 2 u_i^3                          C^1 smoothstep: 0 for sigma_i <= -width_i, 1 for sigma_i >= 0
-    w       = 1 - prod_i (1 - w_i)                       1 as soon as any f_i >= 0                          (E3)
+    u_i     = clip(1 + sigma_i / width_i, 0, 1)          layer inside:  from sigma_i = -width_i to 0
+            = clip(sigma_i / width_i, 0, 1)              layer outside: from sigma_i = 0 to +width_i
+    w_i     = 3 u_i^2 - 2 u_i^3                          C^1 smoothstep
+    w       = 1 - prod_i (1 - w_i)                       1 as soon as any w_i = 1                           (E3)
 
 sigma_i is the exact distance for half-spaces and, to first order, at every
 boundary (sphere: (|d|^2 - r^2) / (2|d|)); its scale is the world's because the
@@ -57,10 +58,12 @@ def smoothstep(u: ca.SX) -> ca.SX:
     return c**2 * (3 - 2 * c)
 
 
-def blend(f: ca.SX, grad_eta: ca.SX, widths) -> ca.SX:
-    """w = 1 - prod_i (1 - w_i) (eq. E3): 0 deep inside every f_i, 1 where any f_i >= 0."""
-    sigma = signed_distance(f, grad_eta)
-    w_i = smoothstep(1 + sigma / ca.DM(np.asarray(widths, dtype=float)))
+def blend(f: ca.SX, grad_eta: ca.SX, widths, layer: str = "inside") -> ca.SX:
+    """w = 1 - prod_i (1 - w_i) (eq. E3), the layer of each f_i inside or outside its boundary."""
+    sigma = signed_distance(f, grad_eta) / ca.DM(np.asarray(widths, dtype=float))
+    if layer not in ("inside", "outside"):
+        raise ValueError(f"layer must be 'inside' or 'outside', got {layer!r}")
+    w_i = smoothstep(1 + sigma if layer == "inside" else sigma)
     outside_none = 1
     for i in range(w_i.numel()):
         outside_none = outside_none * (1 - w_i[i])
@@ -75,15 +78,16 @@ def soft_dead_band(s: ca.SX, band) -> ca.SX:
 
 @dataclass
 class DampingSchedule:
-    """Kv_in (6), the blend width per region function, and the optional dead band (6)."""
+    """Kv_in (6), the blend width per region function, the optional dead band (6), the layer side."""
 
     inside: np.ndarray
     widths: np.ndarray
     dead_band: np.ndarray | None = None
+    layer: str = "inside"
 
     def damping(self, Kv_out: np.ndarray, s: ca.SX, f: ca.SX, grad_eta: ca.SX) -> tuple[ca.SX, ca.SX]:
         """(w, the damping force Kv(eta, t) s or eq. E4) for the law's tau = ... - damping."""
-        w = blend(f, grad_eta, self.widths)
+        w = blend(f, grad_eta, self.widths, self.layer)
         k_out = ca.DM(np.diag(Kv_out))
         k_in = ca.DM(np.asarray(self.inside, dtype=float))
         if self.dead_band is None:

@@ -314,7 +314,7 @@ def _damping_schedule(cfg: Config, regions: list[rg.Region]) -> DampingSchedule 
     per_entry = ds.width if isinstance(ds.width, list) else [ds.width] * len(regions)
     widths = [w for region, w in zip(regions, per_entry) for _ in region.gains()]
     band = None if ds.dead_band is None else _gain_vector(ds.dead_band, 6)
-    return DampingSchedule(np.asarray(ds.inside, dtype=float), np.asarray(widths), band)
+    return DampingSchedule(np.asarray(ds.inside, dtype=float), np.asarray(widths), band, ds.layer)
 
 
 def _region_functions(regions: list[rg.Region], d_eta_scaled):

@@ -11,6 +11,7 @@ Checked against:
   exact equivalent control gives on the ideal plant (C skew-symmetric), by AD.
 """
 
+import copy
 from functools import lru_cache
 
 import casadi as ca
@@ -46,6 +47,11 @@ CASES = {
         "damping_schedule": {"inside": [300, 300, 300, 20, 20, 20], "width": [0.3, 0.02],
                              "dead_band": [0.05, 0.05, 0.05, 0.02, 0.02, 0.02]}},
         **{**SPHERE_PIPE, "regions": [dict(r, potential_limit=0.5) for r in SPHERE_PIPE["regions"]]}),
+    # the layer outside the boundary (w = 0 on it, where the paper's law parks the vehicle)
+    "sphere_outside_layer": minimal_config(controller={
+        "Kv": [300, 300, 300, 20, 20, 20], "alpha": 1,
+        "damping_schedule": {"inside": [0, 0, 0, 0, 0, 0], "width": [0.3, 0.02], "layer": "outside"}},
+        **SPHERE_PIPE),
 }
 
 
@@ -85,7 +91,7 @@ def states_by_class(name, seed=0):
 
 
 # ----------------------------------------------------------------------------- the blend, in NumPy
-def np_blend_sphere_pipe(t, eta, widths):
+def np_blend_sphere_pipe(t, eta, widths, layer="inside"):
     """w of SPHERE_PIPE (eqs. E2, E3) written out: sphere in S(t)-scaled position, attitude box."""
     s = 1 + 0.1 * t
     d = eta - np.array([5 - 0.1 * t, -2, 3 + 0.2 * np.sin(0.3 * t), 0, 0, 0])
@@ -95,19 +101,19 @@ def np_blend_sphere_pipe(t, eta, widths):
     width = [widths[0]] + [widths[1]] * 3
     w_in = 1.0
     for fi, gi, wi in zip(f, grad, width):
-        u = np.clip(1 + fi / np.hypot(gi, 1e-12) / wi, 0, 1)
+        u = np.clip((layer == "inside") + fi / np.hypot(gi, 1e-12) / wi, 0, 1)
         w_in *= 1 - (3 * u**2 - 2 * u**3)
     return 1 - w_in
 
 
-def test_blend_matches_numpy_and_spans_zero_to_one():
-    name = "sphere_partial_inside"
+@pytest.mark.parametrize("name, layer", [("sphere_partial_inside", "inside"), ("sphere_outside_layer", "outside")])
+def test_blend_matches_numpy_and_spans_zero_to_one(name, layer):
     w_of = blend_function(name)
     found = states_by_class(name, seed=1)
     for kind, states in found.items():
         for t, x in states:
             w = float(w_of(t, x[:6]))
-            assert w == pytest.approx(np_blend_sphere_pipe(t, x[:6], [0.3, 0.02]), abs=1e-13)
+            assert w == pytest.approx(np_blend_sphere_pipe(t, x[:6], [0.3, 0.02], layer), abs=1e-13)
             assert {"inside": w == 0, "outside": w == 1, "layer": 0 < w < 1}[kind]
 
 
@@ -332,3 +338,19 @@ def test_layer_time_constants_are_the_linearised_loop():
         slope = np.diag(np.array(ca.Function("d", [s], [ca.jacobian(term, s)])(np.zeros(6))))
         tc = layer_time_constants(kind, m, Kv, K, phi, integral_gain=np.ones(6))["proportional"]
         assert np.allclose(tc, m / (Kv + K * slope), rtol=1e-12)
+
+
+def test_outside_layer_is_zero_on_the_boundary_and_one_beyond_the_width():
+    """The same ray as above with the layer outside: w = 0 up to the boundary (0.3 m), 1 from the
+    first-order distance 0.1 m outside, (x^2 - b^2)/(2x) = 0.1 at x = 0.4162."""
+    cfg = copy.deepcopy(CASES["cube_zero_inside"])
+    cfg["controller"]["damping_schedule"]["layer"] = "outside"
+    law = rt.build(cfg).law
+    w_of = ca.Function("w", [law.t, law.eta], [law.blend])
+    eta_o = np.array(ca.Function("o", [law.t], [law.eta_o])(0.0)).ravel()
+    r = np.linspace(0.0, 0.6, 1201)
+    w = np.array([float(w_of(0.0, eta_o + np.r_[ri, 0, 0, 0, 0, 0])) for ri in r])
+    edge = 0.1 + np.sqrt(0.01 + 0.09)
+    assert np.all(w[r <= 0.3] == 0) and np.all(w[(r > 0.301) & (r < edge - 1e-3)] > 0)
+    assert np.all(w[(r > 0.301) & (r < edge - 1e-3)] < 1) and np.all(w[r >= edge] == 1)
+    assert np.all(np.diff(w) >= 0)
