@@ -57,15 +57,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from regiontrack.study.variants import (  # noqa: E402  (the task-config transforms, shared with `regiontrack study energy`)
+    GM_FRACTION, GM_TIME_CONSTANT, TOLERANCE, check_base, current_section, excursions, far_field_stiffness,
+    integral, position_region, region_size, transition, with_region_size)
+
 TASKS = {"cube": ROOT / "configs/cube_ocean.yaml", "pipe": ROOT / "configs/pipe_ocean.yaml"}
 KINDS: dict[str, str] = {}   # task -> what its region size b means (filled in from the configs)
 SPEEDS = [0.0, 0.05, 0.1, 0.2, 0.3]
 SIZES = [0.02, 0.05, 0.1, 0.2, 0.3, 0.5]
 SEEDS = 3
 STEADY_FROM = 20.0        # s
-TOLERANCE = 0.01          # m or rad past the task region's boundary
-GM_FRACTION = 0.25        # Gauss-Markov std per horizontal axis, fraction of U
-GM_TIME_CONSTANT = 30.0   # s
 
 QUICK_SPEEDS = [0.0, 0.1, 0.3]
 QUICK_SIZES = [0.02, 0.1]
@@ -89,82 +90,6 @@ def load_base(path) -> dict:
     import regiontrack as rt
 
     return copy.deepcopy(rt.load_config(path).model_dump())
-
-
-def position_region(cfg: dict) -> dict:
-    """The first region acting on position (the cube's xyz box, the pipe's sphere)."""
-    for region in cfg["regions"]:
-        if region["type"] == "sphere" or (region["type"] == "box" and set(region["coordinates"]) <= {"x", "y", "z"}):
-            if region.get("potential_limit") is None:
-                raise ValueError("the study needs a potential_limit on the position region (it fixes the "
-                                 "far-field gradient shared by the region family and the point tracker)")
-            return region
-    raise ValueError("the study needs a position box (coordinates within x, y, z) or sphere region")
-
-
-def check_base(cfg: dict, path) -> None:
-    """What the study needs of a config: a position box/sphere with a potential_limit, other regions
-    being boxes (attitude), and thrusters (for the thrust metrics)."""
-    region = position_region(cfg)
-    others = [r for r in cfg["regions"] if r is not region]
-    if any(r["type"] != "box" or r.get("potential_limit") is None for r in others):
-        raise SystemExit(f"{path}: besides the position region, the study handles boxes with a potential_limit only")
-    if cfg["plant"]["thrusters"] is None:
-        raise SystemExit(f"{path}: the study needs plant.thrusters (the energy proxy is computed from the thrusts)")
-
-
-def region_size(cfg: dict) -> float:
-    r = position_region(cfg)
-    return float(r["radius"]) if r["type"] == "sphere" else float(max(r["half_widths"]))
-
-
-def transition(cfg: dict) -> float:
-    """delta: the distance past the position region's boundary where its potential turns linear."""
-    r = position_region(cfg)
-    b0, L0 = region_size(cfg), float(r["potential_limit"])
-    return math.sqrt(b0**2 + L0) - b0
-
-
-def with_region_size(cfg: dict, size: float, delta: float | None = None) -> dict:
-    """The task's position region at size b with the same far-field gradient (kp L) and the same
-    distance delta past the boundary at which the potential turns linear (or the given delta)."""
-    cfg = copy.deepcopy(cfg)
-    r = position_region(cfg)
-    L0 = float(r["potential_limit"])
-    delta = transition(cfg) if delta is None else delta
-    L = (size + delta) ** 2 - size**2
-    if r["type"] == "sphere":
-        r["radius"] = size
-        r["kp"] = float(r["kp"]) * L0 / L
-    else:
-        r["half_widths"] = [size] * len(r["coordinates"])
-        kp = np.broadcast_to(np.atleast_1d(np.asarray(r["kp"], dtype=float)), (len(r["coordinates"]),))
-        r["kp"] = [float(k) * L0 / L for k in kp]
-    r["potential_limit"] = L
-    return cfg
-
-
-def far_field_stiffness(cfg: dict) -> np.ndarray:
-    """K_j = 2 kp L per coordinate (x y z phi theta psi) of the config's regions."""
-    K = np.zeros(6)
-    index = {c: i for i, c in enumerate(["x", "y", "z", "phi", "theta", "psi"])}
-    for r in cfg["regions"]:
-        coords = r.get("coordinates", ["x", "y", "z"])
-        kp = np.broadcast_to(np.atleast_1d(np.asarray(r["kp"], dtype=float)), (len(coords),))
-        for c, k in zip(coords, kp):
-            K[index[c]] = 2 * k * float(r["potential_limit"])
-    return K
-
-
-def current_section(cfg: dict, speed: float, seed: int) -> dict:
-    current = copy.deepcopy(cfg["plant"]["current"] or {"velocity": [0.0, 0.0, 0.0], "depth_factor": 1.0})
-    azimuth = np.random.default_rng(1000 + seed).uniform(0, 2 * np.pi)
-    current["velocity"] = [speed * math.cos(azimuth), speed * math.sin(azimuth), 0.0]
-    gm = current.get("gauss_markov") or {}
-    gm.update(sigma=[GM_FRACTION * speed, GM_FRACTION * speed, 0.0], time_constant=GM_TIME_CONSTANT,
-              seed=int(seed))
-    current["gauss_markov"] = gm if speed > 0 else None
-    return current
 
 
 def run_config(base: dict, controller: str, size: float | None, speed: float, seed: int,
@@ -205,9 +130,9 @@ def run_job(job: dict) -> list[dict]:
         row.update(window=window, status=results.status, wall_s=wall, **m)
         keep = results.t >= t_from - 1e-12
         for b in job["sizes"]:
-            row[f"outside_b{b:g}"] = _integral(results.t[keep], flags[b][keep].astype(float))
+            row[f"outside_b{b:g}"] = integral(results.t[keep], flags[b][keep].astype(float))
         # the run's own region (point tracker, PD: the task region), as exact distances
-        row["time_outside_s"] = _integral(results.t[keep], flags[own][keep].astype(float))
+        row["time_outside_s"] = integral(results.t[keep], flags[own][keep].astype(float))
         row["fraction_outside"] = row["time_outside_s"] / max(m["duration_s"], 1e-300)
         row["max_excursion"] = float(distance[own][keep].max())
         clearance = pipe_clearance(system.config, results.eta)
@@ -217,48 +142,6 @@ def run_job(job: dict) -> list[dict]:
         row["theta_ratio_max"] = float(ratio.max())
         rows.append(row)
     return rows
-
-
-def _integral(t, y):
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
-
-
-def _scaling(cfg: dict, t: np.ndarray) -> np.ndarray:
-    """Diagonal of S(t) at the sample times, (len(t), 6)."""
-    import casadi as ca
-    from regiontrack.expressions import parse_expression
-
-    ts = ca.SX.sym("t")
-    scaling = cfg["reference"]["scaling"]
-    entries = [row[i] for i, row in enumerate(scaling)] if isinstance(scaling[0], list) else scaling
-    fn = ca.Function("s", [ts], [ca.vertcat(*[parse_expression(e, {"t": ts}) for e in entries])])
-    return np.array(fn.map(len(t))(t)).T
-
-
-def excursions(base: dict, results, sizes) -> tuple[dict[float, np.ndarray], dict[float, np.ndarray]]:
-    """Per region size b of the task's region family: flags "outside by more than TOLERANCE" (the
-    position region of size b, distance in m, or the attitude box, in rad) and the position
-    distance outside (m, negative inside), for any controller."""
-    d = results.eta - results.outputs["eta_o"]
-    S = _scaling(base, results.t)
-    region = position_region(base)
-    attitude = [r for r in base["regions"] if r is not region]
-    att_out = np.zeros(len(d), dtype=bool)
-    index = {c: i for i, c in enumerate(["x", "y", "z", "phi", "theta", "psi"])}
-    for r in attitude:
-        for c, hw in zip(r["coordinates"], r["half_widths"]):
-            j = index[c]
-            att_out |= (np.abs(S[:, j] * d[:, j]) - hw) / S[:, j] > TOLERANCE
-    flags, distance = {}, {}
-    for b in sizes:
-        if region["type"] == "sphere":
-            scale = S[:, 0]   # isotropic position scaling (the pipe's 1 + 0.1 t)
-            pos = (np.linalg.norm(S[:, :3] * d[:, :3], axis=1) - b) / scale
-        else:
-            pos = np.max((np.abs(S[:, :3] * d[:, :3]) - b) / S[:, :3], axis=1)
-        flags[b] = (pos > TOLERANCE) | att_out
-        distance[b] = pos
-    return flags, distance
 
 
 def _job(task, base, study, controller, size, speed, seed, cache_dir, sizes, delta=None, remedy="projection",

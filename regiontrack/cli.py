@@ -22,6 +22,7 @@ examples:
   regiontrack validate configs/my_experiment.yaml   # list every problem at once
   regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
   regiontrack sweep configs/sweeps/cube_initial_poses.yaml --out results/sweeps/cube --workers 2
+  regiontrack study energy --quick                  # does region tracking save energy? (reduced study)
 
 A config is YAML: vehicle parameters, adapted parameters, gains, the moving
 reference eta_o(t) and scaling S(t) as expressions of t, a list of regions,
@@ -74,6 +75,17 @@ def _parser() -> argparse.ArgumentParser:
     from .embedded import build_parser as embedded_options
 
     embedded_options(gen)
+
+    study = sub.add_parser("study", help="run a study and write its report (energy)",
+                           description="Studies that run many simulations and write a report to benchmarks/results.")
+    studies = study.add_subparsers(dest="study", metavar="STUDY")
+    from .study.energy import build_parser as energy_options
+
+    energy_options(studies.add_parser(
+        "energy", help="does region tracking save energy? (region, scheduled damping, point, PD+g, SMC, STSMC)",
+        description="Region tracking (paper law and scheduled damping) against adaptive point tracking, PD + g, "
+                    "SMC and super-twisting SMC in currents of 0-0.3 m/s; writes energy.md, energy.csv, "
+                    "energy_summary.json and figures."))
     return parser
 
 
@@ -238,6 +250,13 @@ def _dispatch(args, parser) -> int:
             from .sweep.cli import run_args
 
             return run_args(args)
+        if args.command == "study":
+            if args.study is None:
+                print("error: name a study: regiontrack study energy [--quick]", file=sys.stderr)
+                return 2
+            from .study.energy import main as energy_main
+
+            return energy_main(args=args)
         if args.command == "codegen":
             from .embedded import run_args
 
