@@ -95,8 +95,8 @@ def test_tiny_study_summary_and_report_follow_the_rows(tiny, bases):
     assert vs_smc["saving_power"]["mean"] == pytest.approx(
         100 * (1 - region["energy_thrust15"] / smc["energy_thrust15"]), rel=1e-12)
     # Pareto membership recomputed from the rows: a variant is dominated iff another is no worse in all three
-    objectives = {e["label"]: (e["energy"]["mean"], e["outside"]["mean"], max(e["excursion"]["mean"], 0))
-                  for e in data["entries"]}
+    objectives = {e["label"]: (steady[(e["controller"], e["layer"])]["energy_thrust15"] / point["energy_thrust15"],
+                               e["outside"]["mean"], max(e["excursion"]["mean"], 0)) for e in data["entries"]}
     for e in data["entries"]:
         mine = np.array(objectives[e["label"]])
         dominated = any(np.all(np.array(o) <= mine) and np.any(np.array(o) < mine)

@@ -341,11 +341,15 @@ def summarise(rows, plan_speeds, tasks) -> dict:
                     run = runs_of(t_rows, task, controller, q, b, u, "run", layer=layer)
                     if not steady:
                         continue
+                    point = {r["seed"]: r["energy_thrust15"] for r in runs_of(t_rows, task, "point", float("nan"), b, u)}
+                    ratio = [r["energy_thrust15"] / point[r["seed"]] for r in steady if r["seed"] in point]
                     entries.append({
                         "controller": controller, "q": q, "layer": layer,
                         "label": variant_label(controller, q, layer), "size": b,
                         "speed": u, "seeds": [r["seed"] for r in steady],
                         "energy": mean_std([r["energy_thrust15"] for r in steady]),
+                        # paired by seed: the current's direction changes the absolute energy a lot
+                        "energy_ratio": mean_std(ratio),
                         "abs_tau": mean_std([r["energy_abs_tau"] for r in steady]),
                         "tau2": mean_std([r["energy_tau2"] for r in steady]),
                         "energy_run": mean_std([r["energy_thrust15"] for r in run]),
@@ -353,14 +357,14 @@ def summarise(rows, plan_speeds, tasks) -> dict:
                         "excursion": mean_std([r[f"excursion_b{b:g}"] for r in steady]),
                         "entry": mean_std([r[f"entry_b{b:g}"] for r in run]),
                         "peak_thrust": mean_std([r["peak_thrust"] for r in steady]),
-                        "blend": mean_std([r["blend_mean"] for r in steady]),
+                        "blend": mean_std([r.get("blend_mean", float("nan")) for r in steady]),
                         "saturated_run": mean_std([r["saturated_fraction"] for r in run]),
                         "status": sorted({r["status"] for r in steady + run}),
                     })
         for u in plan_speeds:
             for b in sizes:
                 group = [e for e in entries if e["speed"] == u and e["size"] == b]
-                pts = np.array([[e["energy"]["mean"], e["outside"]["mean"], max(e["excursion"]["mean"], 0.0)]
+                pts = np.array([[e["energy_ratio"]["mean"], e["outside"]["mean"], max(e["excursion"]["mean"], 0.0)]
                                 for e in group])
                 for e, on in zip(group, pareto_mask(pts)):
                     e["pareto"] = bool(on)
@@ -488,17 +492,17 @@ def figure_pareto(summary, path: Path) -> None:
         group = [e for e in data["entries"] if e["speed"] == u and e["size"] == data["task_size"]]
         for ax, key, xlabel in ((row[0], "outside", "time outside the region, t ≥ 20 s (s)"),
                                 (row[1], "excursion", "max excursion past the boundary, t ≥ 20 s (m)")):
-            for e in group:
-                x, y = e[key]["mean"], e["energy"]["mean"]
-                ax.errorbar(x, y, xerr=e[key]["std"], yerr=e["energy"]["std"], fmt=MARKERS[e["controller"]],
-                            color=COLORS[e["controller"]], ms=8, capsize=3,
-                            alpha=0.7 if e["controller"] == "scheduled" else 1.0,
-                            mfc=COLORS[e["controller"]] if e["pareto"] else "white", label=e["label"])
-                ax.annotate(e["label"].replace("scheduled ", ""), (x, y), fontsize=7, xytext=(4, 4),
-                            textcoords="offset points")
+            for k, e in enumerate(group):
+                x, y = e[key]["mean"], e["energy_ratio"]["mean"]
+                color = COLORS[e["controller"]]
+                if e["controller"] == "scheduled":   # one shade per scheduled variant
+                    color = matplotlib.colormaps["Greens"](0.45 + 0.5 * k / max(len(group), 1))
+                marker = "X" if e.get("layer") == "outside" else MARKERS[e["controller"]]
+                ax.errorbar(x, y, xerr=e[key]["std"], yerr=e["energy_ratio"]["std"], fmt=marker, color=color,
+                            ms=8, capsize=3, mfc=color if e["pareto"] else "white", label=e["label"])
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("∫Σ|f|^1.5 dt, t ≥ 20 s (N^1.5 s)")
-            ax.set_title(f"{task}, U = {u:g} m/s, b = {data['task_size']:g} (filled: Pareto front)")
+            ax.set_ylabel("energy / adaptive point tracking's (paired by seed)")
+            ax.set_title(f"{task}, U = {u:g} m/s, b = {data['task_size']:g} (filled: on the Pareto front)")
             ax.grid(alpha=0.3)
         row[0].legend(fontsize=7, loc="best")
     fig.tight_layout()
@@ -517,12 +521,15 @@ def figure_savings(summary, path: Path) -> None:
         data = summary["tasks"][task]
         for ax, baseline in zip(row, ("point", "smc", "stsmc")):
             rows = [s for s in data["savings"] if s["baseline"] == baseline and s["size"] == data["task_size"]]
-            for label in dict.fromkeys(s["label"] for s in rows):
+            labels = list(dict.fromkeys(s["label"] for s in rows))
+            for k, label in enumerate(labels):
                 mine = sorted([s for s in rows if s["label"] == label], key=lambda s: s["speed"])
                 c = mine[0]["controller"]
+                color = COLORS[c] if c != "scheduled" else matplotlib.colormaps["Greens"](0.45 + 0.5 * k / len(labels))
                 ax.errorbar([s["speed"] for s in mine], [s["saving_power"]["mean"] for s in mine],
-                            yerr=[s["saving_power"]["std"] for s in mine], marker=MARKERS[c], color=COLORS[c],
-                            alpha=0.7 if c == "scheduled" else 1.0, capsize=3, label=label)
+                            yerr=[s["saving_power"]["std"] for s in mine], color=color, capsize=3, label=label,
+                            marker="X" if mine[0].get("layer") == "outside" else MARKERS[c],
+                            zorder=3 if c == "region" else 2, ls="--" if c == "region" else "-")
             ax.axhline(0, color="k", lw=0.8)
             ax.set_xlabel("current speed U (m/s)")
             ax.set_title(f"{task}: saving vs {LABELS[baseline]}")
