@@ -114,7 +114,9 @@ NOTES = {
     "ControllerConfig.damping_schedule": "optional: a lower damping Kv_in deep inside the region",
     "ControllerConfig.sliding_mode": "switching gains of `type: smc` / `stsmc`",
     "DampingScheduleConfig.inside": "Kv_in, six entries >= 0 (units of Kv)",
-    "DampingScheduleConfig.width": "the blend layer's depth inside the boundary (m, rad): one number or one per region",
+    "DampingScheduleConfig.width": "the blend layer's depth (m, rad): one number or one per region",
+    "DampingScheduleConfig.layer": "inside: w = 1 on the boundary, 0 deeper than width; outside: w = 0 on and "
+                                   "inside the boundary, 1 beyond width outside",
     "DampingScheduleConfig.dead_band": "m/s, rad/s (one or 6): the inside damping acts on s - b tanh(s/b)",
     "SlidingModeConfig.gain": "smc: K of -K sat(s/layer) (N, N m); stsmc: k1 of -k1 |s|^(1/2) sign(s)",
     "SlidingModeConfig.integral_gain": "stsmc only: k2 of z' = -k2 sign(s) (N/s, N m/s)",
