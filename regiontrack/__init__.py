@@ -7,6 +7,7 @@
 from importlib.metadata import PackageNotFoundError, version as _version
 
 from .config import Config, ConfigError, load_config
+from .results import Results, ResultsFormatError, load_results
 from .system import System, build
 
 try:
@@ -23,4 +24,5 @@ def __getattr__(name):
     raise AttributeError(f"module 'regiontrack' has no attribute {name!r}")
 
 
-__all__ = ["Config", "ConfigError", "System", "build", "load_config", "load_sweep", "run_sweep", "__version__"]
+__all__ = ["Config", "ConfigError", "Results", "ResultsFormatError", "System", "build", "load_config",
+           "load_results", "load_sweep", "run_sweep", "__version__"]

@@ -14,28 +14,15 @@ import numpy as np
 
 from .config import Config
 from .regions import COORDINATES
-from .simulation import Results
+from .results import Results, region_functions
 
 __all__ = ["region_labels", "compute_metrics", "pipe_clearance", "entry_times", "energy_metrics",
            "thruster_limits"]
 
 
 def region_labels(config: Config) -> list[str]:
-    """A readable label per region function, in the order of f."""
-    labels = []
-
-    def walk(entries, prefix):
-        for i, r in enumerate(entries):
-            path = f"{prefix}[{i}]"
-            if r.type == "box":
-                labels.extend(f"{path}.{c}" for c in r.coordinates)
-            elif r.type == "intersection":
-                walk(r.regions, f"{path}.regions")
-            else:
-                labels.append(f"{path} ({r.type})")
-
-    walk(config.regions, "regions")
-    return labels
+    """A readable label per region function, in the order of f (their key paths)."""
+    return [label for label, _, _ in region_functions(config)]
 
 
 def entry_times(t: np.ndarray, inside: np.ndarray) -> tuple[float | None, float | None, float | None]:

@@ -349,7 +349,7 @@ class Simulator:
         inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]
         results = Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
                           status=status, message=message, timings=timings, inside=inside,
-                          entry_tolerance=tol)
+                          entry_tolerance=tol, config=system.config, theta_true=system.theta_true)
         if isinstance(stepper, HybridStepper):
             results.integrator_log = stepper.report()
         if raise_on_divergence and status in ("diverged", "failed"):
