@@ -1,4 +1,4 @@
-"""The ``regiontrack`` command line: run, validate, codegen, cache.
+"""The ``regiontrack`` command line: run, plot, validate, codegen, cache.
 
 Exit status: 0 success, 1 a run that diverged or failed (results kept),
 2 a bad config or bad arguments (a message naming the key, no traceback),
@@ -19,6 +19,8 @@ EPILOG = """\
 examples:
   regiontrack run configs/cube.yaml                 # results in results/cube/
   regiontrack run configs/paper_pipe.yaml --out out/pipe --pdf
+  regiontrack run configs/cube.yaml --set controller.Kv[0]=300 --duration 20
+  regiontrack plot results/cube --style paper --format pdf --animate
   regiontrack validate configs/my_experiment.yaml   # list every problem at once
   regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
   regiontrack sweep configs/sweeps/cube_initial_poses.yaml --out results/sweeps/cube --workers 2
@@ -54,6 +56,31 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--fast-build", action="store_true",
                      help="compile at -O1 (outputs -O0) instead of -O3 (-O1): a faster first build of a large "
                           "model, somewhat slower steps")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                     help="override a config value (repeatable); KEY is a path as in error messages "
+                          "(controller.Kv[0], regions[1].radius), VALUE is YAML ([1, 2], 0.5, true)")
+    run.add_argument("--duration", type=float, metavar="SECONDS",
+                     help="simulated time (shorthand for --set simulation.duration=SECONDS)")
+    run.add_argument("--compress", action="store_true",
+                     help="deflate results.npz (~20%% smaller, ~15x slower to write)")
+
+    plot = sub.add_parser("plot", help="re-render the figures of a saved run (no re-run)",
+                          description="Render the figures (and optionally an animation) of the run saved in DIR "
+                                      "(results.npz and config.resolved.yaml) into DIR, without re-running it.")
+    plot.add_argument("dir", help="a run's output folder (as written by regiontrack run)")
+    plot.add_argument("--only", action="append", metavar="NAME",
+                      help="only this figure (repeatable; e.g. errors, snapshots, forces, lyapunov)")
+    plot.add_argument("--format", action="append", choices=("png", "pdf", "svg"), dest="formats",
+                      help="file format (repeatable; default png)")
+    plot.add_argument("--style", choices=("paper", "screen"), default="screen",
+                      help="paper: serif, print sizes, 300 dpi; screen (default): larger type, 110 dpi")
+    plot.add_argument("--z-up", action=argparse.BooleanOptionalAction, default=None,
+                      help="draw the NED z axis increasing upward, as the paper's figures do "
+                           "(default: the config's plots.z_up; else depth increases downward)")
+    plot.add_argument("--animate", action="store_true",
+                      help="also write animation.gif (Pillow) and animation.mp4 where ffmpeg is present")
+    plot.add_argument("--fps", type=float, default=10.0, help="animation frames per simulated second (default 10)")
+    plot.add_argument("--out", help="folder for the figures (default: DIR)")
 
     val = sub.add_parser("validate", help="check a config or a sweep file and report every problem at once")
     val.add_argument("config")
@@ -174,6 +201,33 @@ def _environment_message(exc: BaseException) -> str:
     return str(exc).splitlines()[0]
 
 
+def _plot(args) -> int:
+    from .plotting import figure_names, plot_run
+    from .results import ResultsFormatError, load_results
+
+    try:
+        results = load_results(args.dir)
+    except ResultsFormatError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if results.config is None:
+        print(f"error: {args.dir}: the run's config is unknown (no config.resolved.yaml); cannot draw its regions",
+              file=sys.stderr)
+        return 2
+    known = figure_names(results)
+    unknown = [n for n in args.only or [] if n not in known]
+    if unknown:
+        print(f"error: --only {', '.join(unknown)}: no such figure for this run (it has: {', '.join(known)})",
+              file=sys.stderr)
+        return 2
+    written = plot_run(results, Path(args.out) if args.out else Path(args.dir), only=args.only,
+                       formats=tuple(args.formats or ("png",)), style=args.style, z_up=args.z_up,
+                       animate=args.animate, fps=args.fps)
+    for path in written:
+        print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     import signal
     import threading
@@ -230,11 +284,13 @@ def _dispatch(args, parser) -> int:
         if args.command == "run":
             from .experiment import run_experiment
 
-            config = load_config(args.config)
+            overrides = list(args.overrides) + ([f"simulation.duration={args.duration!r}"]
+                                                if args.duration is not None else [])
+            config = load_config(args.config, overrides)
             out = Path(args.out) if args.out else Path("results") / config.name
             result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
                                     cache_dir=args.cache_dir, progress=False if args.quiet else None,
-                                    fast_build=args.fast_build)
+                                    fast_build=args.fast_build, compress=args.compress, overrides=overrides)
             if result.integrator_note:
                 print(f"note: {result.integrator_note}", file=sys.stderr)
             if not args.quiet:
@@ -257,6 +313,8 @@ def _dispatch(args, parser) -> int:
             from .study.energy import main as energy_main
 
             return energy_main(args=args)
+        if args.command == "plot":
+            return _plot(args)
         if args.command == "codegen":
             from .embedded import run_args
 

@@ -20,7 +20,7 @@ from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, ValidationEr
                       model_validator)
 from scipy.optimize import brentq
 
-from .config_source import SourceError, check_size, read_yaml
+from .config_source import SourceError, check_size, parse_yaml_text, read_yaml
 from .expressions import ExpressionError, expression_names, parse_expression
 from .reference_checks import depth_range, expression_problems, reference_pitch_problems
 from .kinematics import PITCH_LIMIT
@@ -29,7 +29,7 @@ from .parameters import DEFAULT_ADAPTED
 from .regions import COORDINATES
 from .vehicles import PresetError, load_preset
 
-__all__ = ["Config", "ConfigError", "load_config", "format_validation_error"]
+__all__ = ["Config", "ConfigError", "load_config", "format_validation_error", "apply_overrides"]
 
 Coordinate = Literal["x", "y", "z", "phi", "theta", "psi"]
 Expression = Union[float, str]
@@ -646,7 +646,10 @@ class PipeConfig(_Strict):
 
 
 class PlotConfig(_Strict):
+    #: s; one snapshot figure per instant (default: four evenly spaced)
     instants: list[FiniteFloat] = Field(default_factory=list)
+    #: draw the NED z axis increasing upward, as the paper's figures do (default: depth downward)
+    z_up: bool = False
     error_window: PositiveFloat | None = None   # s shown in the error plots (paper: 20 s)
     pdf: bool = False
 
@@ -1084,8 +1087,11 @@ def format_validation_error(error: ValidationError) -> list[tuple[str, str]]:
     return problems
 
 
-def load_config(source: str | Path | dict | Config) -> Config:
+def load_config(source: str | Path | dict | Config, overrides: list[str] | None = None) -> Config:
     """Load and validate a config from a YAML file, a YAML string's dict, or a dict.
+
+    ``overrides``: ``KEY=VALUE`` assignments applied before validation (see
+    :func:`apply_overrides`), as ``regiontrack run --set`` passes them.
 
     Raises
     ------
@@ -1093,7 +1099,9 @@ def load_config(source: str | Path | dict | Config) -> Config:
         Listing every problem with its key path.
     """
     if isinstance(source, Config):
-        return source
+        if not overrides:
+            return source
+        source = source.model_dump(mode="json")
     name = None
     if isinstance(source, (str, Path)):
         path = Path(source)
@@ -1117,6 +1125,8 @@ def load_config(source: str | Path | dict | Config) -> Config:
     if not isinstance(data, dict):
         raise ConfigError([("", f"the config must be a mapping of keys to values, not a {type(data).__name__}")],
                           name)
+    if overrides:
+        data = apply_overrides(data, overrides, name)
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
@@ -1124,3 +1134,95 @@ def load_config(source: str | Path | dict | Config) -> Config:
     except (ArithmeticError, RecursionError) as exc:   # a safety net: numbers the bounds above did not catch
         raise ConfigError([("", f"the config's numbers cannot be checked ({type(exc).__name__}: {exc})")],
                           name) from None
+
+
+# --------------------------------------------------------------------------- --set KEY=VALUE
+_OVERRIDE_PATH = re.compile(r"[A-Za-z_]\w*(?:\[\d+\])*(?:\.[A-Za-z_]\w*(?:\[\d+\])*)*")
+
+
+def _path_tokens(path: str) -> list[str | int]:
+    return [int(tok[1:-1]) if tok.startswith("[") else tok for tok in re.findall(r"\[\d+\]|[A-Za-z_]\w*", path)]
+
+
+def _unwrap(annotation) -> list:
+    """The alternatives of an annotation, without Annotated/Optional wrappers."""
+    from typing import get_args, get_origin
+
+    if get_origin(annotation) is Annotated:
+        return _unwrap(get_args(annotation)[0])
+    if get_origin(annotation) is Union or type(annotation).__name__ == "UnionType":
+        return [a for arg in get_args(annotation) for a in _unwrap(arg)]
+    if isinstance(annotation, str) and annotation == "RegionConfig":   # the forward reference
+        return _unwrap(RegionConfig)
+    return [annotation]
+
+
+def _resolve_key(alternatives: list, key, value, where: str) -> list:
+    """The annotation alternatives one key (or list index) deeper; raises ValueError naming the path."""
+    from typing import get_args, get_origin
+
+    if isinstance(key, int):
+        items = [get_args(a)[0] for a in alternatives if get_origin(a) is list]
+        if not items:
+            raise ValueError(f"{where or 'the config'} is not a list")
+        if isinstance(value, list) and not 0 <= key < len(value):
+            raise ValueError(f"index [{key}] is out of range: {where} has {len(value)} entries")
+        return [a for item in items for a in _unwrap(item)]
+    mappings = [get_args(a)[1] for a in alternatives if get_origin(a) is dict]
+    if mappings:
+        return [a for m in mappings for a in _unwrap(m)]
+    models = [a for a in alternatives if isinstance(a, type) and issubclass(a, BaseModel)]
+    if not models:
+        raise ValueError(f"{where} is a value, not a mapping with keys")
+    if len(models) > 1 and isinstance(value, dict) and "type" in value:   # a region: its type decides
+        models = [m for m in models if value["type"] in _unwrap(m.model_fields["type"].annotation)[0].__args__] or models
+    fields = [m.model_fields[key].annotation for m in models if key in m.model_fields]
+    if not fields:
+        known = sorted({k for m in models for k in m.model_fields})
+        raise ValueError(f"unknown key path: {where + '.' if where else ''}{key} is not a key "
+                         f"(known here: {', '.join(known)})")
+    return [a for f in fields for a in _unwrap(f)]
+
+
+def apply_overrides(data: dict, overrides: list[str], source: str | None = None) -> dict:
+    """A copy of the raw config ``data`` with each ``KEY=VALUE`` set (values parsed as YAML).
+
+    Keys are paths as in error messages (``controller.Kv[0]``, ``regions[1].radius``,
+    ``simulation.duration``); a path the schema does not have, or a list index out of
+    range, is a :class:`ConfigError` naming it.  Missing mappings on the way are created.
+    """
+    import copy
+
+    data = copy.deepcopy(data)
+    problems = []
+    for assignment in overrides:
+        key, sep, text = assignment.partition("=")
+        key = key.strip()
+        if not sep or not _OVERRIDE_PATH.fullmatch(key):
+            problems.append(("--set", f"{assignment!r} is not KEY=VALUE with KEY a path such as "
+                                      "simulation.duration or regions[1].radius"))
+            continue
+        try:
+            value = parse_yaml_text(text) if text.strip() else None
+        except SourceError as exc:
+            problems.append((key, f"--set value {text!r} is not valid YAML: {exc}"))
+            continue
+        tokens = _path_tokens(key)
+        node, alternatives, where = data, [Config], ""
+        try:
+            for depth, tok in enumerate(tokens):
+                alternatives = _resolve_key(alternatives, tok, node, where)
+                where += f"[{tok}]" if isinstance(tok, int) else (f".{tok}" if where else tok)
+                if depth == len(tokens) - 1:
+                    node[tok] = value
+                elif isinstance(tok, int) or isinstance(node.get(tok), (dict, list)):
+                    node = node[tok]
+                elif node.get(tok) is None:
+                    node[tok] = node = {}
+                else:
+                    raise ValueError(f"{where} is a value, not a mapping with keys")
+        except ValueError as exc:
+            problems.append((key, f"--set: {exc}"))
+    if problems:
+        raise ConfigError(problems, source)
+    return data

@@ -117,3 +117,13 @@ def read_yaml(path: Path):
         raise SourceError(f"nested too deeply; a config nests at most {MAX_DEPTH} levels") from None
     check_size(data)
     return data
+
+
+def parse_yaml_text(text: str):
+    """One YAML value from a string (as ``regiontrack run --set KEY=VALUE`` gives it), read like a file."""
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        raise SourceError(f"not valid YAML: {' '.join(str(exc).split())}") from None
+    check_size(data)
+    return data

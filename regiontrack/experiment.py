@@ -44,16 +44,16 @@ class ExperimentOutput:
     integrator_note: str | None = None
 
 
-#: files a run owns in its output folder (figures: see plotting.FIGURE_NAMES)
+#: files a run owns in its output folder (figures: see plotting.owned_files)
 RUN_FILES = ("results.npz", "metrics.json", "config.resolved.yaml")
 #: prefix of the folder a run writes into before its files replace the previous run's
 STAGING_PREFIX = ".regiontrack-run-"
 
 
-def _figure_files() -> list[str]:
-    from .plotting import FIGURE_NAMES
+def _figure_files(out_dir: Path) -> list[Path]:
+    from .plotting import owned_files
 
-    return [f"{name}.{ext}" for name in FIGURE_NAMES for ext in ("png", "pdf")]
+    return owned_files(out_dir)
 
 
 def _alive(pid: int) -> bool:
@@ -105,7 +105,8 @@ def strict_json(metrics: dict) -> str:
 
 
 def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
-                   cache_dir=None, progress: bool | None = None, fast_build: bool = False) -> ExperimentOutput:
+                   cache_dir=None, progress: bool | None = None, fast_build: bool = False,
+                   compress: bool = False, overrides: list[str] | None = None) -> ExperimentOutput:
     """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
     A config whose fixed-step RK4 is certain to diverge (eigenvalues of the Jacobian at t = 0,
@@ -119,8 +120,10 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     failure before that (a compile error, Ctrl-C while compiling, a kill)
     leaves the previous run's files as they were.  Results and metrics are
     written before the figures, so an interrupted or failed plot loses nothing.
+    ``overrides`` (``KEY=VALUE``, as ``regiontrack run --set``) are applied to the
+    config and recorded in config.resolved.yaml; ``compress`` deflates results.npz.
     """
-    config = load_config(config)
+    config = load_config(config, overrides)
     if config.fleet is not None:   # a group of vehicles: regiontrack.fleet
         from .fleet.experiment import run_fleet_experiment
 
@@ -135,11 +138,12 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
     staging.mkdir(exist_ok=True)
     try:
-        resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
+        resolved = {"regiontrack_version": __version__, **({"overrides": list(overrides)} if overrides else {}),
+                    **config.model_dump(mode="json")}
         write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
         simulator = Simulator(system, cache_dir=cache_dir, progress=progress, fast_build=fast_build)
         results = simulator.run()
-        results.save(staging / "results.npz")
+        results.save(staging / "results.npz", compress=compress)
         metrics = compute_metrics(config, results)
         metrics["theta_true"] = dict(zip(system.parameter_names, map(float, system.theta_true)))
         metrics["regiontrack_version"] = __version__
@@ -149,8 +153,8 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
         metrics["integrator"] = integrator
         write_text_atomically(staging / "metrics.json", strict_json(metrics))
         # the new run has results: they replace the previous run's, whose figures go too
-        for name in _figure_files():
-            (out_dir / name).unlink(missing_ok=True)
+        for path in _figure_files(out_dir):
+            path.unlink(missing_ok=True)
         for name in RUN_FILES:
             os.replace(staging / name, out_dir / name)
     finally:
