@@ -1,0 +1,111 @@
+"""An animation of a run: the vehicle, its path and the moving, scaling region, time on screen.
+
+GIF through Pillow (no external binary); MP4 as well where an ``ffmpeg`` executable is
+on PATH.  Each frame is rendered once (Agg) and handed to both; a tqdm bar shows the
+progress on a terminal.  One frame per 1/fps s of simulated time, played at fps
+frames per second (real time).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .regions import draw_regions, scaling_matrices
+from .scene import PATH_COLOR, REGION_COLOR, _legend_handles, _static, draw_vehicle, scene_view
+
+__all__ = ["animate"]
+
+
+def _progress(total: int, enabled: bool | None, desc: str):
+    if enabled is None:
+        enabled = sys.stderr.isatty() and not os.environ.get("CI")
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="frame", leave=False, disable=not enabled)
+
+
+def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False, dpi: int = 80,
+            progress: bool | None = None, mp4: bool | None = None, gif: bool = True) -> list[Path]:
+    """Write ``animation.gif`` (and ``animation.mp4`` with ffmpeg) of the run into ``out_dir``.
+
+    ``mp4``: None = where ffmpeg is found, True = required, False = never.
+    """
+    from PIL import Image
+
+    out_dir = Path(out_dir)
+    ffmpeg = shutil.which("ffmpeg")
+    if mp4 and ffmpeg is None:
+        raise RuntimeError("animation.mp4 needs an ffmpeg executable on PATH (the GIF does not)")
+    mp4 = ffmpeg is not None if mp4 is None else mp4
+    t = results.t
+    frame_times = np.arange(t[0], t[-1] + 1e-9, 1.0 / fps)
+    ks = np.clip(np.searchsorted(t, frame_times - 1e-9), 0, len(t) - 1)
+    S_all = scaling_matrices(results.config, t[ks])
+    view = scene_view(results)
+    eta = results.eta
+    radius = results.config.vehicle.hull_radius
+
+    fig = plt.figure(figsize=(6.4, 5.4), dpi=dpi)
+    ax = fig.add_subplot(projection="3d")
+    _static(ax, results, view, z_up)
+    ax.set_title(f"{results.config.name}: vehicle and desired region", fontsize="small")
+    fig.legend(handles=_legend_handles(results), loc="lower center", ncol=2, frameon=False, fontsize="x-small")
+    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.12, top=0.95)
+    (path_line,) = ax.plot([], [], [], color=PATH_COLOR, lw=1.3)
+    clock = fig.text(0.03, 0.93, "", fontsize="medium", family="monospace", gid="clock")
+    fig.canvas.draw()
+    width, height = fig.canvas.get_width_height()
+    w2, h2 = width - width % 2, height - height % 2      # even sizes for yuv420p
+
+    tmp_mp4 = out_dir / f".animation.mp4.{os.getpid()}.tmp"
+    proc = None
+    if mp4:
+        proc = subprocess.Popen([ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgba",
+                                 "-s", f"{w2}x{h2}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p",
+                                 "-vcodec", "libx264", "-f", "mp4", str(tmp_mp4)], stdin=subprocess.PIPE)
+    frames = []
+    dynamic: list = []
+    bar = _progress(len(ks), progress, "rendering animation")
+    try:
+        for i, k in enumerate(ks):
+            for artist in dynamic:
+                artist.remove()
+            path_line.set_data_3d(eta[:k + 1, 0], eta[:k + 1, 1], eta[:k + 1, 2])
+            dynamic = draw_regions(ax, results.config, results.outputs["eta_o"][k], S_all[i], view, REGION_COLOR)
+            dynamic += draw_vehicle(ax, eta[k], radius)
+            clock.set_text(f"t = {t[k]:6.2f} s")
+            fig.canvas.draw()
+            rgba = np.asarray(fig.canvas.buffer_rgba())[:h2, :w2]
+            if gif:
+                frames.append(Image.fromarray(rgba[..., :3]).quantize(colors=96, method=Image.Quantize.FASTOCTREE))
+            if proc is not None:
+                proc.stdin.write(np.ascontiguousarray(rgba).tobytes())
+            bar.update(1)
+    finally:
+        bar.close()
+        plt.close(fig)
+        if proc is not None:
+            proc.stdin.close()
+            proc.wait()
+    written = []
+    if gif and frames:
+        path = out_dir / "animation.gif"
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=int(round(1000 / fps)), loop=0, optimize=False)
+        os.replace(tmp, path)
+        written.append(path)
+    if proc is not None:
+        if proc.returncode != 0:
+            tmp_mp4.unlink(missing_ok=True)
+            raise RuntimeError(f"ffmpeg failed (exit {proc.returncode}) writing animation.mp4")
+        os.replace(tmp_mp4, out_dir / "animation.mp4")
+        written.append(out_dir / "animation.mp4")
+    return written
