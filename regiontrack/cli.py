@@ -19,7 +19,7 @@ EPILOG = """\
 examples:
   regiontrack run configs/cube.yaml                 # results in results/cube/
   regiontrack run configs/paper_pipe.yaml --out out/pipe --pdf
-  regiontrack run configs/cube.yaml --set controller.Kv[0]=300 --duration 20
+  regiontrack run configs/cube.yaml --set 'controller.Kv[0]=300' --duration 20
   regiontrack plot results/cube --style paper --format pdf --animate
   regiontrack validate configs/my_experiment.yaml   # list every problem at once
   regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
@@ -61,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                           "(controller.Kv[0], regions[1].radius), VALUE is YAML ([1, 2], 0.5, true)")
     run.add_argument("--duration", type=float, metavar="SECONDS",
                      help="simulated time (shorthand for --set simulation.duration=SECONDS)")
+    run.add_argument("--animate", action="store_true",
+                     help="also write animation.gif (and .mp4 where ffmpeg is); see regiontrack plot --animate")
     run.add_argument("--compress", action="store_true",
                      help="deflate results.npz (~20%% smaller, ~15x slower to write)")
 
@@ -293,6 +295,10 @@ def _dispatch(args, parser) -> int:
                                     fast_build=args.fast_build, compress=args.compress, overrides=overrides)
             if result.integrator_note:
                 print(f"note: {result.integrator_note}", file=sys.stderr)
+            if args.animate and len(result.results.t) > 1:
+                from .plotting import animate
+
+                result.figures += animate(result.results, out, progress=False if args.quiet else None)
             if not args.quiet:
                 print(_summary(result.metrics))
                 print(f"wrote {out}/results.npz, metrics.json, config.resolved.yaml"

@@ -192,16 +192,17 @@ def plot_snapshots(results, z_up: bool = False):
     n = len(ks)
     cols = n if n <= 3 else int(np.ceil(n / 2))
     rows = int(np.ceil(n / cols))
-    fig = plt.figure(figsize=(4.4 * cols, 4.0 * rows + 0.6))
+    fig = plt.figure(figsize=(4.4 * cols, 4.0 * rows + 1.0))
     for i, k in enumerate(ks):
         ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
         _static(ax, results, view, z_up)
         draw_instant(ax, results, k, view)
         ax.set_title(f"$t$ = {results.t[k]:g} s", pad=0)
-    fig.legend(handles=_legend_handles(results), loc="lower center", ncol=5, frameon=False, fontsize="small",
-               bbox_to_anchor=(0.5, 0.02))
-    fig.suptitle("The vehicle and the desired region at the configured instants", y=0.99)
-    fig.subplots_adjust(left=0.0, right=0.96, bottom=0.09, top=0.93, wspace=0.1, hspace=0.22)
+    fig.legend(handles=_legend_handles(results), loc="upper center", ncol=5, frameon=False, fontsize="small",
+               bbox_to_anchor=(0.5, 1 - 0.42 / fig.get_figheight()))
+    fig.suptitle("The vehicle and the desired region at the configured instants", y=0.995, va="top")
+    fig.subplots_adjust(left=0.0, right=0.93, bottom=0.04, top=1 - 1.05 / fig.get_figheight(), wspace=0.15,
+                        hspace=0.18)
     return fig
 
 
