@@ -47,9 +47,9 @@ def _config(regions, **sections):
         simulation={"duration": 10, "output_step": 0.5}, plots={"instants": [0, 5, 10]}, **sections))
 
 
-def fabricated_results(config) -> Results:
+def fabricated_results(config, system=None) -> Results:
     """Outputs evaluated (CasADi VM, no compile) along a made-up path that decays onto eta_o."""
-    system = rt.build(config)
+    system = rt.build(config) if system is None else system
     t = np.arange(0.0, config.simulation.duration + 1e-9, config.simulation.output_step)
     eta_o = np.array(ca.Function("eta_o", [system.law.t], [system.law.eta_o]).map(len(t))(t)).T
     eta = eta_o + (system.x0[:6] - eta_o[0]) * np.exp(-t / 2)[:, None]
@@ -66,7 +66,8 @@ def fabricated_results(config) -> Results:
 @pytest.fixture(scope="module", params=list(REGIONS))
 def case(request):
     config = _config(REGIONS[request.param])
-    return request.param, config, fabricated_results(config)
+    system = rt.build(config)
+    return request.param, config, fabricated_results(config, system), system
 
 
 def _gids(fig) -> set[str]:
@@ -86,7 +87,7 @@ def _not_blank(fig):
 
 
 def test_snapshot_draws_the_region_and_the_vehicle(case):
-    kind, config, results = case
+    kind, config, results, system = case
     fig = plot_snapshot(results, 5)
     gids = _gids(fig)
     expected = {r["type"] for r in REGIONS[kind][0].get("regions", REGIONS[kind])}
@@ -97,7 +98,7 @@ def test_snapshot_draws_the_region_and_the_vehicle(case):
 
 
 def test_error_figure_shades_the_bounds_each_region_implies(case):
-    kind, config, results = case
+    kind, config, results, system = case
     fig = plot_errors(results)
     bounds = {g.split(":")[1] for g in _gids(fig) if g.startswith("bounds:")}
     assert bounds == set(BOUNDED[kind].split()), bounds
@@ -106,7 +107,7 @@ def test_error_figure_shades_the_bounds_each_region_implies(case):
 
 
 def test_distance_figure_has_one_line_per_region_function(case):
-    kind, config, results = case
+    kind, config, results, system = case
     fig = plot_distance(results)
     lines = {g for g in _gids(fig) if g.startswith("distance:")}
     assert lines == {f"distance:{label}" for label in rt.metrics.region_labels(config)}
@@ -116,10 +117,9 @@ def test_distance_figure_has_one_line_per_region_function(case):
 
 def test_drawn_boundaries_lie_on_the_region(case):
     """Every drawn boundary point p has max_i f_i(p) = 0 for its region (the system's own f)."""
-    kind, config, results = case
+    kind, config, results, system = case
     if kind == "intersection":
         pytest.skip("members are drawn separately; their surfaces are not the intersection's boundary")
-    system = rt.build(config)
     view = scene_view(results)
     for k in (0, len(results.t) - 1):
         t = results.t[k]
@@ -145,8 +145,9 @@ def test_drawn_boundaries_lie_on_the_region(case):
                     assert np.max(f / scale) == pytest.approx(0.0, abs=1e-9), (region.type, shape.kind, p)
 
 
-def test_every_figure_renders_at_low_dpi(case, tmp_path):
-    kind, config, results = case
+@pytest.mark.parametrize("kind", ["box", "intersection"])   # the other types: per-figure tests above
+def test_every_figure_renders_at_low_dpi(kind, tmp_path):
+    results = fabricated_results(_config(REGIONS[kind]))
     written = plot_run(results, tmp_path, dpi=30)
     names = {p.stem for p in written}
     assert names == set(figure_names(results))

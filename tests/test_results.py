@@ -168,10 +168,11 @@ def _cli(*args):
 
 
 def test_set_and_duration_override_the_config_and_are_recorded(tmp_path, cache_dir):
+    from regiontrack.cli import main
+
     out = tmp_path / "o"
-    proc = _cli("run", CONFIGS / "cube.yaml", "--set", "controller.Kv[0]=300", "--set", "regions[0].kp=25",
-                "--duration", "1", "--out", out, "--no-plots", "--quiet")
-    assert proc.returncode == 0, proc.stderr
+    assert main(["run", str(CONFIGS / "cube.yaml"), "--set", "controller.Kv[0]=300", "--set", "regions[0].kp=25",
+                 "--duration", "1", "--out", str(out), "--no-plots", "--quiet", "--cache-dir", str(cache_dir)]) == 0
     resolved = yaml.safe_load((out / "config.resolved.yaml").read_text())
     assert resolved["overrides"] == ["controller.Kv[0]=300", "regions[0].kp=25", "simulation.duration=1.0"]
     assert resolved["controller"]["Kv"][0] == 300 and resolved["regions"][0]["kp"] == 25
@@ -201,14 +202,17 @@ def test_set_unknown_path_from_a_shell(tmp_path):
     assert "Traceback" not in proc.stderr and not (tmp_path / "x").exists()
 
 
-def test_plot_re_renders_a_saved_run(run, tmp_path):
+def test_plot_re_renders_a_saved_run(run, tmp_path, capsys):
+    from regiontrack.cli import main
+
     _, out = run
-    proc = _cli("plot", out, "--only", "errors", "--only", "forces", "--format", "svg", "--format", "png",
-                "--style", "paper", "--out", tmp_path)
-    assert proc.returncode == 0, proc.stderr
+    assert main(["plot", str(out), "--only", "errors", "--only", "forces", "--format", "svg", "--format", "png",
+                 "--style", "paper", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["errors.png", "errors.svg", "forces.png", "forces.svg"]
     assert "config cube" in (tmp_path / "errors.svg").read_text()        # in the file's metadata
-    bad = _cli("plot", out, "--only", "nonsense")
-    assert bad.returncode == 2 and "no such figure" in bad.stderr and "snapshots" in bad.stderr
-    missing = _cli("plot", tmp_path / "empty")
-    assert missing.returncode == 2 and "no such results file" in missing.stderr
+    capsys.readouterr()
+    assert main(["plot", str(out), "--only", "nonsense"]) == 2
+    err = capsys.readouterr().err
+    assert "no such figure" in err and "snapshots" in err
+    assert main(["plot", str(tmp_path / "empty")]) == 2
+    assert "no such results file" in capsys.readouterr().err
