@@ -18,6 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .regions import draw_regions, scaling_matrices
+from .style import caption
 from .scene import PATH_COLOR, REGION_COLOR, _legend_handles, _static, draw_vehicle, scene_view
 
 __all__ = ["animate"]
@@ -55,12 +56,16 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
     fig = plt.figure(figsize=(6.4, 5.4), dpi=dpi)
     ax = fig.add_subplot(projection="3d")
     _static(ax, results, view, z_up)
-    ax.set_title(f"{results.config.name}: vehicle and desired region", fontsize="small")
+    ax.set_title("Vehicle, its path and the desired region", fontsize="small")
+    caption(fig, results)
     fig.legend(handles=_legend_handles(results), loc="lower center", ncol=2, frameon=False, fontsize="x-small")
     fig.subplots_adjust(left=0.0, right=0.95, bottom=0.12, top=0.95)
-    (path_line,) = ax.plot([], [], [], color=PATH_COLOR, lw=1.3)
-    clock = fig.text(0.03, 0.93, "", fontsize="medium", family="monospace", gid="clock")
+    (path_line,) = ax.plot([], [], [], color=PATH_COLOR, lw=1.3, animated=True)
+    clock = fig.text(0.03, 0.93, "", fontsize="medium", family="monospace", gid="clock", animated=True)
+    # the view never changes, so the axes, labels, legend and pipe are rendered once and each frame
+    # only draws what moves on top of that background (tick labels are most of a 3-D frame's cost)
     fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
     width, height = fig.canvas.get_width_height()
     w2, h2 = width - width % 2, height - height % 2      # even sizes for yuv420p
 
@@ -77,11 +82,16 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
         for i, k in enumerate(ks):
             for artist in dynamic:
                 artist.remove()
+            fig.canvas.restore_region(background)
             path_line.set_data_3d(eta[:k + 1, 0], eta[:k + 1, 1], eta[:k + 1, 2])
             dynamic = draw_regions(ax, results.config, results.outputs["eta_o"][k], S_all[i], view, REGION_COLOR)
             dynamic += draw_vehicle(ax, eta[k], radius)
+            for artist in [path_line, *dynamic]:
+                if hasattr(artist, "do_3d_projection"):
+                    artist.do_3d_projection()
+                ax.draw_artist(artist)
             clock.set_text(f"t = {t[k]:6.2f} s")
-            fig.canvas.draw()
+            fig.draw_artist(clock)
             rgba = np.asarray(fig.canvas.buffer_rgba())[:h2, :w2]
             if gif:
                 frames.append(Image.fromarray(rgba[..., :3]).quantize(colors=96, method=Image.Quantize.FASTOCTREE))
