@@ -132,6 +132,13 @@ def pd_gravity_law(law: ControlLaw, model: VehicleModel, p_nominal, Kp, Kd) -> C
     """``law`` with tau = g(eta) - J^T (Kp (eta - eta_o) + Kd J v) and theta_hat' = 0."""
     eta, v = law.eta, law.v
     J = jacobian(eta)
-    g = model.restoring_forces(ca.DM(p_nominal), eta)
-    tau = g - J.T @ (ca.DM(np.diag(Kp)) @ (eta - law.eta_o) + ca.DM(np.diag(Kd)) @ (J @ v))
+    g = model.restoring_forces(p_nominal if isinstance(p_nominal, ca.SX) else ca.DM(p_nominal), eta)
+    tau = g - J.T @ (_gain_matrix(Kp) @ (eta - law.eta_o) + _gain_matrix(Kd) @ (J @ v))
     return dataclasses.replace(law, tau=tau, theta_hat_dot=ca.SX.zeros(law.theta_hat.numel()))
+
+
+def _gain_matrix(gains):
+    """diag(gains) as ca.DM, or ca.SX when some are runtime parameters."""
+    if any(isinstance(k, ca.SX) for k in gains):
+        return ca.diag(ca.vertcat(*gains))
+    return ca.DM(np.diag(gains))

@@ -496,15 +496,49 @@ class ControllerConfig(_Strict):
         return self
 
 
-class ReferenceConfig(_Strict):
-    """eta_o(t) (six expressions of t) and S(t) (diagonal: six expressions; or a 6x6 matrix)."""
+class WaypointsConfig(_Strict):
+    """A path through poses at given times, eta_o(t) a natural cubic spline (C^2), see
+    :mod:`regiontrack.waypoints`; before the first and after the last time it continues
+    along the end tangents (still C^2: the natural spline's end curvature is zero)."""
 
-    eta_o: list[Expression]
+    times: list[FiniteFloat] = Field(min_length=2)   # s, strictly increasing
+    poses: list[list[FiniteFloat]]                    # one [x y z phi theta psi] per time (m, rad)
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if len(self.poses) != len(self.times):
+            raise ValueError(f"poses: needs one pose per time ({len(self.times)}), got {len(self.poses)}")
+        for i, pose in enumerate(self.poses):
+            if len(pose) != 6:
+                raise ValueError(f"poses: [{i}] needs 6 entries [x y z phi theta psi], got {len(pose)}")
+        steps = np.diff(self.times)
+        if np.any(steps <= 0):
+            k = int(np.argmax(steps <= 0))
+            raise ValueError(f"times: must increase strictly, but times[{k + 1}] = {self.times[k + 1]} "
+                             f"follows {self.times[k]}")
+        return self
+
+
+class ReferenceConfig(_Strict):
+    """eta_o(t) (six expressions of t, or ``waypoints``) and S(t) (diagonal: six expressions;
+    or a 6x6 matrix)."""
+
+    eta_o: list[Expression] | None = None
+    waypoints: WaypointsConfig | None = None
     scaling: Union[list[Expression], list[list[Expression]]] = Field(default_factory=lambda: [1.0] * 6)
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        if (self.eta_o is None) == (self.waypoints is None):
+            raise ValueError("eta_o: give either eta_o (six expressions of t) or waypoints, not "
+                             + ("both" if self.eta_o is not None else "neither"))
+        return self
 
     @field_validator("eta_o")
     @classmethod
     def _eta_o(cls, value):
+        if value is None:
+            return value
         if len(value) != 6:
             raise ValueError(f"eta_o needs 6 expressions [x y z phi theta psi], got {len(value)}")
         problems = []
@@ -848,6 +882,9 @@ class Config(_Strict):
     plots: PlotConfig = Field(default_factory=PlotConfig)
     plant: PlantConfig = Field(default_factory=PlantConfig)
     fleet: FleetConfig | None = None   # a group of vehicles (regiontrack.fleet)
+    #: numbers that are runtime parameters (an input p of the compiled functions), as key paths:
+    #: ``[controller.Kv, regions[0].half_widths, reference.waypoints]``; see :mod:`regiontrack.parametric`
+    parameters: list[str] = Field(default_factory=list)
 
     @model_validator(mode="before")
     @classmethod
@@ -900,17 +937,23 @@ class Config(_Strict):
             if extra:
                 problems.append(f"adaptation.initial_estimate: {extra} are not adapted parameters")
         duration = self.simulation.duration
-        reference_problems = expression_problems(self.reference.eta_o, 0.0, duration, "reference.eta_o")
-        problems += reference_problems
-        if not any(p.startswith("reference.eta_o[4]") for p in reference_problems):
-            problems += reference_pitch_problems(self.reference.eta_o[4], duration)
+        reference_problems = []
+        if self.reference.eta_o is not None:   # (a waypoint path is C^2 and finite by construction)
+            reference_problems = expression_problems(self.reference.eta_o, 0.0, duration, "reference.eta_o")
+            problems += reference_problems
+            if not any(p.startswith("reference.eta_o[4]") for p in reference_problems):
+                problems += reference_pitch_problems(self.reference.eta_o[4], duration)
         scaling = self.reference.scaling
         entries = [e for row in scaling for e in row] if isinstance(scaling[0], list) else scaling
         scaling_problems = expression_problems(entries, 0.0, duration, "reference.scaling")
         problems += scaling_problems or _check_scaling(self.reference.scaling, duration)
         current = self.plant.current
         if current is not None and not reference_problems:
-            lo, hi = depth_range(self.reference.eta_o[2], self.initial_state.eta_values()[2], duration)
+            z0 = self.initial_state.eta_values()[2]
+            if self.reference.eta_o is not None:
+                lo, hi = depth_range(self.reference.eta_o[2], z0, duration)
+            else:
+                lo, hi = _waypoint_depth_range(self.reference.waypoints, z0, duration)
             problems += expression_problems([current.depth_factor], lo, hi, "plant.current.depth_factor",
                                             name="z", unit="m", indexed=False)
         problems += self._check_plant_and_adaptation()
@@ -995,6 +1038,16 @@ def _check_scaling(scaling, duration: float) -> list[str]:
             if relative_smallest(np.array(fn(at)))[0] <= 1e-9:
                 return singular(at, relative_smallest(np.array(fn(at)))[1])
     return []
+
+
+def _waypoint_depth_range(waypoints, z0: float, duration: float, margin: float = 50.0) -> tuple[float, float]:
+    """As reference_checks.depth_range, for the depth of a waypoint path (sampled over the run)."""
+    from .waypoints import natural_cubic_spline
+
+    t = ca.SX.sym("t")
+    z = ca.Function("z", [t], [natural_cubic_spline(t, waypoints.times, [pose[2] for pose in waypoints.poses])])
+    samples = np.array(z.map(2001)(np.linspace(0.0, duration, 2001))).ravel()
+    return float(min(samples.min(), z0)) - margin, float(max(samples.max(), z0)) + margin
 
 
 def _is_union_tag(item) -> bool:

@@ -19,6 +19,7 @@ from .damping import DampingSchedule
 from .kinematics import jacobian, jacobian_inverse
 from .model import VehicleModel
 from .parameters import ParameterSplit, regressor
+from .parametric import column, is_symbolic
 from .regions import Region
 
 __all__ = ["time_derivative", "Gains", "ControlLaw", "build_control_law"]
@@ -119,17 +120,17 @@ def build_control_law(
 
     d = ca.SX.sym("dEtaS", 6)
     f_of_d = ca.vertcat(*[fi for region in regions for fi in region.functions(d)])
-    kp = ca.DM([k for region in regions for k in region.gains()])
+    kp = column([k for region in regions for k in region.gains()])
     grad_of_d = ca.jacobian(f_of_d, d)      # df_i/d dEtaS, one row per f_i
     f, grad_f = ca.substitute([f_of_d, grad_of_d], [d], [d_eta_scaled])
 
     positive = ca.fmax(0, f)
     limits = [x for region in regions for x in region.limits()]
-    if all(np.isinf(limits)):
+    if not any(is_symbolic(x) for x in limits) and all(np.isinf(limits)):
         active = positive
         potential = 0.5 * ca.sum1(kp * positive**2)                     # eq. (8)
     else:  # bounded-gradient shape: quadratic in f up to the limit, linear beyond (still C^1)
-        limit = ca.DM([x if np.isfinite(x) else 1e300 for x in limits])
+        limit = column([x if is_symbolic(x) or np.isfinite(x) else 1e300 for x in limits])
         active = ca.fmin(positive, limit)
         potential = 0.5 * ca.sum1(kp * (active**2 + 2 * limit * ca.fmax(0, f - limit)))
     region_error = grad_f.T @ (kp * active)                             # eq. (10)
@@ -148,8 +149,8 @@ def build_control_law(
     Yd, y0 = ca.substitute([Yd_sym, y0_sym], [vr_sym, ar_sym],
                            [ca.densify(reference_velocity), ca.densify(reference_acceleration)])
 
-    Kv = ca.DM(gains.Kv)
-    Ld = ca.DM(gains.Ld)
+    Kv = gains.Kv if isinstance(gains.Kv, ca.SX) else ca.DM(gains.Kv)   # SX: runtime parameters
+    Ld = gains.Ld if isinstance(gains.Ld, ca.SX) else ca.DM(gains.Ld)
     blend = damping = None
     if schedule is None:
         tau = -J.T @ S.T @ region_error - Kv @ sliding + Yd @ theta_hat + y0   # eq. (17)

@@ -204,6 +204,8 @@ def parse_expression(text: str | float | int, variables: Mapping[str, ca.SX]) ->
     ExpressionError
         For any text outside the whitelist grammar, naming the offending text.
     """
+    if isinstance(text, ca.SX):   # a runtime parameter in place of a number (regiontrack.parametric)
+        return text
     if isinstance(text, bool):
         raise ExpressionError(str(text), "a boolean is not an expression")
     if isinstance(text, (int, float)):

@@ -41,7 +41,18 @@ def coordinate_index(name: str) -> int:
         raise ValueError(f"unknown coordinate {name!r} (use one of {', '.join(COORDINATES)})") from None
 
 
+def _number(value):
+    """float(value), except that a runtime parameter (casadi SX) stays symbolic."""
+    return value if isinstance(value, ca.SX) else float(value)
+
+
 def _as_list(value, n, what):
+    if isinstance(value, ca.SX) or (isinstance(value, (list, tuple)) and any(isinstance(v, ca.SX) for v in value)):
+        values = [value] if isinstance(value, ca.SX) else list(value)   # runtime parameters: stay symbolic
+        values = values * n if len(values) == 1 else values
+        if len(values) != n:
+            raise ValueError(f"{what} needs {n} entries")
+        return [_number(v) for v in values]
     values = list(np.broadcast_to(np.asarray(value, dtype=float), (n,)))
     if len(values) != n:
         raise ValueError(f"{what} needs {n} entries")
@@ -80,7 +91,7 @@ class Region:
 
     def limits(self) -> list[float]:
         """The potential limit of each function (inf: the paper's quadratic potential)."""
-        limit = float("inf") if self.potential_limit is None else float(self.potential_limit)
+        limit = float("inf") if self.potential_limit is None else _number(self.potential_limit)
         return [limit] * self.size
 
     @property
@@ -122,7 +133,7 @@ class Ellipsoid(Region):
     def __post_init__(self):
         self.index, self.center = _coordinates_and_center(self.coordinates, self.center)
         self.semi_axes = _as_list(self.semi_axes, len(self.index), "semi_axes")
-        self.kp = [float(self.kp)]
+        self.kp = [_number(self.kp)]
 
     def functions(self, d):
         terms = [((d[j] - c) / a) ** 2 for j, a, c in zip(self.index, self.semi_axes, self.center)]
@@ -140,10 +151,10 @@ class Sphere(Region):
 
     def __post_init__(self):
         self.index, self.center = _coordinates_and_center(self.coordinates, self.center)
-        self.kp = [float(self.kp)]
+        self.kp = [_number(self.kp)]
 
     def functions(self, d):
-        return [_squared_distance(d, self.index, self.center) - float(self.radius) ** 2]
+        return [_squared_distance(d, self.index, self.center) - _number(self.radius) ** 2]
 
 
 @dataclass
@@ -163,10 +174,10 @@ class Cylinder(Region):
             raise ValueError(f"cylinder axis must be x, y or z, got {self.axis!r}")
         self.index = [j for j in range(3) if COORDINATES[j] != self.axis]
         self.center = _as_list(0.0 if self.center is None else self.center, 2, "center")
-        self.kp = [float(self.kp)]
+        self.kp = [_number(self.kp)]
 
     def functions(self, d):
-        return [_squared_distance(d, self.index, self.center) - float(self.radius) ** 2]
+        return [_squared_distance(d, self.index, self.center) - _number(self.radius) ** 2]
 
 
 @dataclass
@@ -178,7 +189,7 @@ class DepthBand(Region):
     kp: float
 
     def __post_init__(self):
-        self.kp = [float(self.kp)]
+        self.kp = [_number(self.kp)]
 
     def functions(self, d):
         mid = 0.5 * (self.z_min + self.z_max)
@@ -195,11 +206,11 @@ class HalfSpace(Region):
     kp: float
 
     def __post_init__(self):
-        self.weights = {coordinate_index(k): float(v) for k, v in self.normal.items()}
-        self.kp = [float(self.kp)]
+        self.weights = {coordinate_index(k): _number(v) for k, v in self.normal.items()}
+        self.kp = [_number(self.kp)]
 
     def functions(self, d):
-        return [sum(w * d[j] for j, w in self.weights.items()) - float(self.offset)]
+        return [sum(w * d[j] for j, w in self.weights.items()) - _number(self.offset)]
 
 
 @dataclass
@@ -216,5 +227,5 @@ class Intersection(Region):
 
     def limits(self):
         if self.potential_limit is not None:
-            return [float(self.potential_limit)] * self.size
+            return [_number(self.potential_limit)] * self.size
         return [x for r in self.regions for x in r.limits()]

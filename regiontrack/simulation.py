@@ -54,21 +54,24 @@ def state_names(system: System) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- functions
-def rk4_step(closed_loop: ca.Function, nx: int) -> ca.Function:
+def rk4_step(closed_loop: ca.Function, nx: int, n_p: int = 0) -> ca.Function:
     """One classical RK4 step of x' = closed_loop(t, x) on the augmented state [x; t].
 
     Returns ``rk4_step(xt, h) -> xt_next``; carrying t in the state lets
-    ``fold``/``mapaccum`` repeat the step without a time grid.
+    ``fold``/``mapaccum`` repeat the step without a time grid.  With ``n_p`` runtime
+    parameters: ``rk4_step(xt, h, p)`` and ``closed_loop(t, x, p)``.
     """
     xt = ca.MX.sym("xt", nx + 1)
     h = ca.MX.sym("h")
+    p = [ca.MX.sym("p", n_p)] if n_p else []
     x, t = xt[:nx], xt[nx]
-    k1 = closed_loop(t, x)
-    k2 = closed_loop(t + h / 2, x + h / 2 * k1)
-    k3 = closed_loop(t + h / 2, x + h / 2 * k2)
-    k4 = closed_loop(t + h, x + h * k3)
+    k1 = closed_loop(t, x, *p)
+    k2 = closed_loop(t + h / 2, x + h / 2 * k1, *p)
+    k3 = closed_loop(t + h / 2, x + h / 2 * k2, *p)
+    k4 = closed_loop(t + h, x + h * k3, *p)
     x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return ca.Function("rk4_step", [xt, h], [ca.vertcat(x_next, t + h)], ["xt", "h"], ["xt_next"])
+    return ca.Function("rk4_step", [xt, h, *p], [ca.vertcat(x_next, t + h)], ["xt", "h", "p"][:2 + len(p)],
+                       ["xt_next"])
 
 
 def _pairwise(values: list, op):
@@ -102,68 +105,73 @@ def _watched(step: ca.Function, watch: ca.Function) -> ca.Function:
     after it.  The xt part is the step itself, so watching never changes the trajectory."""
     nxt = step.size1_in(0)
     xw, h = ca.MX.sym("xw", 2 * nxt + 1), step.mx_in(1)
+    p = step.mx_in()[2:]   # runtime parameters, if the step takes them
     xt = xw[:nxt]
-    xt_next = step(xt, h)
+    xt_next = step(xt, h, *p)
     cause = watch(xt[:nxt - 1], xt_next[:nxt - 1])
     first = ca.logic_and(xw[nxt + 1] == 0, cause > 0)
     record = ca.vertcat(xt_next[nxt - 1], cause, xt_next[:nxt - 1])
-    return ca.Function("rk4_watched", [xw, h], [ca.vertcat(xt_next, ca.if_else(first, record, xw[nxt:]))],
-                       ["xw", "h"], ["xw_next"])
+    return ca.Function("rk4_watched", [xw, h, *p], [ca.vertcat(xt_next, ca.if_else(first, record, xw[nxt:]))],
+                       ["xw", "h", "p"][:2 + len(p)], ["xw_next"])
 
 
 def rollout_function(step: ca.Function, steps_per_sample: int, samples: int, name: str = "rollout",
                      watch: ca.Function | None = None) -> ca.Function:
-    """``rollout(xt0, h) -> XT``: ``samples`` columns, each ``steps_per_sample`` RK4 steps apart.
+    """``rollout(xt0, h) -> XT``: ``samples`` columns, each ``steps_per_sample`` RK4 steps apart
+    (``rollout(xt0, h, p)`` when the step takes runtime parameters p).
 
     With ``watch`` (see :func:`step_watch`) the checks run after every step, inside the
     compiled loop, and a second output ``watch`` ((nx + 2) x samples) holds, per sample, the
     time, cause and state of the first failed check so far (cause 0: none yet).
     """
     xt, h = step.mx_in(0), step.mx_in(1)
+    p = step.mx_in()[2:]   # runtime parameters, if the step takes them
+    names = ["xt0", "h", "p"][:2 + len(p)]
     if watch is not None:
         step = _watched(step, watch)
     carried = step.mx_in(0)
     block = step.fold(steps_per_sample) if steps_per_sample > 1 else step
-    block = ca.Function("rk4_block", [carried, h], [block(carried, h)], ["xt", "h"], ["xt_next"])
+    block = ca.Function("rk4_block", [carried, h, *p], [block(carried, h, *p)], ["xt", *names[1:]], ["xt_next"])
     accumulated = block.mapaccum(samples)   # casadi may rename it (e.g. for N a power of 10)
     if watch is None:
-        return ca.Function(name, [xt, h], [accumulated(xt, h)], ["xt0", "h"], ["XT"])
+        return ca.Function(name, [xt, h, *p], [accumulated(xt, h, *p)], names, ["XT"])
     nxt = xt.size1()
-    XW = accumulated(ca.vertcat(xt, ca.DM.zeros(nxt + 1)), h)
-    return ca.Function(name, [xt, h], [XW[:nxt, :], XW[nxt:, :]], ["xt0", "h"], ["XT", "watch"])
+    XW = accumulated(ca.vertcat(xt, ca.DM.zeros(nxt + 1)), h, *p)
+    return ca.Function(name, [xt, h, *p], [XW[:nxt, :], XW[nxt:, :]], names, ["XT", "watch"])
 
 
 def output_function(system: System) -> ca.Function:
     """``outputs(t, x)``: everything a result file records at one sample.
 
     With plant options (current, thrusters) also tau_applied, thrust, thrust_demand, current
-    (see :class:`regiontrack.system.System`).
+    (see :class:`regiontrack.system.System`).  With runtime parameters: ``outputs(t, x, p)``.
     """
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
     eta, v, theta_hat = x[:6], x[6:12], x[12:12 + system.n_theta]
     state = {"controller_state": x[system.nx - system.n_controller_states:]} if system.n_controller_states else {}
-    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **state)
-    lyap = system.lyapunov(t=t, x=x)
-    mon = system.monitor(t=t, x=x)
+    pk = {"p": ca.SX.sym("p", system.n_p)} if _n_p(system) else {}
+    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **state, **pk)
+    lyap = system.lyapunov(t=t, x=x, **pk)
+    mon = system.monitor(t=t, x=x, **pk)
     grad_norm = ca.sqrt(ca.sum2(mon["grad_f"] ** 2))
     names = ["tau", "dxi", "f", "grad_norm", "s", "vr", "eta_o", "V", "V_dot_bound", "pitch_margin"]
     values = [c["tau"], c["dxi"], c["f"], grad_norm, c["s"], c["vr"], c["eta_o"], lyap["V"],
               lyap["V_dot_bound"], mon["pitch_margin"]]
     # the config's own regions (for controller.type point the controller's f is the shrunk region's),
     # with |df/d eta|, from which "inside" is judged in world units
-    task = system.task_region(t=t, eta=eta)
+    task = system.task_region(t=t, eta=eta, **pk)
     names += ["task_f", "task_grad_norm"]
     values += [task["f"], task["grad_norm"]]
-    terms = system.lyapunov_terms(t=t, x=x)
+    terms = system.lyapunov_terms(t=t, x=x, **pk)
     names += list(terms)
     values += list(terms.values())
     if system.plant_outputs is not None:
-        plant = system.plant_outputs(t=t, x=x)
+        plant = system.plant_outputs(t=t, x=x, **pk)
         for name in ("tau_applied", "thrust", "thrust_demand", "current"):
             names.append(name)
             values.append(plant[name])
-    return ca.Function("outputs", [t, x], values, ["t", "x"], names)
+    return ca.Function("outputs", [t, x, *pk.values()], values, ["t", "x", *pk], names)
 
 
 class DivergenceError(RuntimeError):
@@ -212,14 +220,17 @@ class Simulator:
         self.library: CompiledLibrary | None = None
         law = system.law
         # eta_o at a chunk's sample times, for the position sanity check (cheap, in the VM)
-        self._reference = ca.Function("eta_o", [law.t], [law.eta_o]).map(self.samples_per_chunk)
+        p = [system.p] if _n_p(system) else []
+        self._reference = ca.Function("eta_o", [law.t, *p], [law.eta_o]).map(self.samples_per_chunk)
+        # the runtime parameters of the current run (see run)
+        self.p = system.parameter_layout.defaults() if _n_p(system) else np.zeros(0)
 
     # -- compiled functions
     def hot_functions(self) -> list[ca.Function]:
         """What the integrator calls at every step, compiled at -O3."""
         system = self.system
         if self.sim.integrator == "rk4":
-            step = rk4_step(system.closed_loop, system.nx)
+            step = rk4_step(system.closed_loop, system.nx, _n_p(system))
             watch = (system.step_watch(self.sim.sanity.max_speed) if hasattr(system, "step_watch")   # e.g. a fleet
                      else step_watch(system.nx, self.sim.sanity.max_speed))
             return [rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
@@ -239,7 +250,9 @@ class Simulator:
         outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
-        return [ca.Function("outputs_chunk", [t, x], mapped(t, x), ["t", "x"], outputs.name_out())]
+        p = [ca.MX.sym("p", system.n_p)] if _n_p(system) else []
+        return [ca.Function("outputs_chunk", [t, x, *p], mapped(t, x, *p), ["t", "x", "p"][:2 + len(p)],
+                            outputs.name_out())]
 
     def functions(self) -> list[ca.Function]:
         """The functions compiled for this run: only what the run calls in C."""
@@ -258,26 +271,37 @@ class Simulator:
         return self.library
 
     # -- running
-    def run(self, raise_on_divergence: bool = False) -> Results:
+    def run(self, raise_on_divergence: bool = False, *, p=None, x0=None) -> Results:
         """Simulate ``simulation.duration`` seconds; never loses computed samples.
 
         Divergence (NaN/Inf, a sanity bound, the Euler singularity) and Ctrl-C
         stop the run early with ``status`` and ``message`` set.
+
+        ``p``: runtime parameters (``system.parameter_layout``; default: the config's values,
+        e.g. from ``system.parameter_vector({"controller.Kv": [...]})``) and ``x0``: the initial
+        state (default ``system.x0_for(p)``).  A run with other p or x0 uses the same compiled
+        library: nothing is regenerated or recompiled.
         """
         system = self.system
         library = self.compile()
+        self.p = self._parameters(p)
+        if x0 is None:
+            x0 = system.x0_for(self.p) if hasattr(system, "x0_for") else system.x0.copy()
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if x0.size != system.nx:
+            raise ValueError(f"x0 needs {system.nx} entries ({', '.join(state_names(system))}), got {x0.size}")
         timings = {"build": system.build_seconds, "generate": library.generate_seconds,
                    "compile": library.compile_seconds, "load": library.load_seconds,
                    "cache_hit": float(library.cache_hit)}
         n_samples_total = int(round(self.sim.duration / self.sim.output_step))
         times = [np.array([0.0])]
-        states = [system.x0[None, :]]
+        states = [x0[None, :]]
         status, message = "completed", ""
         stepper = self._stepper(library, **self.stepper_options)
         bar = _make_bar(n_samples_total, self.progress, system.config.name)
         start = time.perf_counter()
         done = 0
-        xt = np.r_[system.x0, 0.0]
+        xt = np.r_[x0, 0.0]
         bad_start, reason = self._first_divergent(xt[None, :])
         if bad_start is not None:
             n_samples_total = 0
@@ -386,7 +410,7 @@ class Simulator:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
         if getattr(self, "_rollout", None) is None:
             self._rollout = ZeroCopyCall(self.library["rollout_chunk"])
-        XT, watch = self._rollout(xt, self.sim.step)
+        XT, watch = self._rollout(xt, self.sim.step, *self._p_args())
         self._step_watch = watch.copy()
         return XT.copy()
 
@@ -427,7 +451,7 @@ class Simulator:
         def step(xt: np.ndarray) -> np.ndarray:
             t0 = float(xt[-1])
             with _fpe_quiet():
-                xf = np.array(integrator(x0=xt[:-1], p=t0)["xf"])
+                xf = np.array(integrator(x0=xt[:-1], p=np.r_[t0, self._p_args()[0]] if self._p_args() else t0)["xf"])
             return np.vstack([xf, t0 + grid]).T
 
         return step
@@ -444,7 +468,7 @@ class Simulator:
         bad = ~np.isfinite(x)
         with _fpe_quiet():
             times = np.resize(chunk[:, -1], self.samples_per_chunk)   # a last, shorter chunk is padded
-            eta_o = self._reference(times).full().T[:len(chunk)]
+            eta_o = self._reference(times, *self._p_args()).full().T[:len(chunk)]
             distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
         far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, 6:12]) > sanity.max_speed
@@ -486,9 +510,35 @@ class Simulator:
         collected: dict[str, list] = {name: [] for name in fn.name_out()}
         with _fpe_quiet():
             for i in range(0, n + pad, k):
-                for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k])):
+                for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k], *self._p_args())):
                     collected[name].append(value.copy())
         return {name: np.concatenate(v)[:n] for name, v in collected.items()}
+
+
+    def _parameters(self, p) -> np.ndarray:
+        if not _n_p(self.system):
+            if p is not None and np.size(p):
+                raise ValueError("this system has no runtime parameters (its config marks none)")
+            return np.zeros(0)
+        layout = self.system.parameter_layout
+        if p is None:
+            return layout.defaults()
+        p = np.asarray(p, dtype=float).ravel()
+        if p.size != layout.size:
+            raise ValueError(f"p needs {layout.size} entries (system.parameter_layout: "
+                             f"{layout.element_paths}), got {p.size}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"p must be finite; entries {list(np.flatnonzero(~np.isfinite(p)))} are not")
+        return p
+
+    def _p_args(self) -> list[np.ndarray]:
+        """[p] for the compiled calls of a parametric system, [] otherwise."""
+        return [self.p] if _n_p(self.system) else []
+
+
+def _n_p(system) -> int:
+    """Runtime parameters of a system (0 for systems without them, e.g. a fleet)."""
+    return getattr(system, "n_p", 0)
 
 
 class ZeroCopyCall:
@@ -567,13 +617,15 @@ class _fpe_quiet:
 
 
 def cvodes_rhs(system: System) -> ca.Function:
-    """The closed loop in integrator form ``(t, x, p) -> ode`` with p the chunk's start time."""
+    """The closed loop in integrator form ``(t, x, p) -> ode`` with p the chunk's start time
+    (then the runtime parameters, for a parametric system)."""
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
-    p = ca.SX.sym("p")
+    p = ca.SX.sym("p", 1 + _n_p(system))
     z, u = ca.SX(0, 1), ca.SX(0, 1)
     empty = ca.SX(0, 1)
-    return ca.Function("cvodes_rhs", [t, x, z, p, u], [system.closed_loop(t + p, x), empty, empty, empty],
+    t0, params = (p[0], [p[1:]]) if _n_p(system) else (p, [])
+    return ca.Function("cvodes_rhs", [t, x, z, p, u], [system.closed_loop(t + t0, x, *params), empty, empty, empty],
                        ca.dyn_in(), ca.dyn_out())
 
 

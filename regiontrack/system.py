@@ -25,6 +25,8 @@ from .sliding_mode import sliding_mode_law
 from .environment import CurrentModel, GaussMarkov
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
+from .parametric import ParameterLayout, column, is_symbolic, symbolize
+from .waypoints import waypoint_reference
 from .thrusters import ThrusterModel, allocation_matrix, odin_layout
 
 __all__ = ["System", "build", "make_region"]
@@ -106,6 +108,12 @@ class System:
       allocation B_t^+ tau and the earth-frame current at the vehicle)
 
     With a thruster lag the state is x = [eta; v; theta_hat; thrust] (``n_extra`` = 8 extra states).
+
+    Runtime parameters (config ``parameters:``): every Function above then takes a last input
+    ``p`` (``parameter_layout`` says which slice holds which key path, with its default);
+    ``parameter_vector({key_path: value})`` makes a p, ``initial_state(p=...)`` gives x(0) for
+    it (x0 can depend on p), and ``x0``/``theta_hat0`` are those of the defaults.
+    With no parameters the Functions and their generated C are exactly as without the key.
     """
 
     config: Config
@@ -134,6 +142,48 @@ class System:
     #: internal controller states (the last entries of x, included in n_extra; the controller
     #: Function's extra input ``controller_state``), e.g. the super-twisting integral
     n_controller_states: int = 0
+    parameter_layout: ParameterLayout = field(default_factory=lambda: ParameterLayout([]))
+    p: ca.SX = field(default_factory=lambda: ca.SX(0, 1))
+    initial_state: ca.Function | None = None
+
+    @property
+    def n_p(self) -> int:
+        """Number of runtime parameters (entries of p); 0 when the config marks none."""
+        return self.parameter_layout.size
+
+    @property
+    def is_parametric(self) -> bool:
+        return self.n_p > 0
+
+    def parameter_vector(self, overrides=None, validate: bool = True) -> np.ndarray:
+        """p with ``overrides`` ({key path: value}) over the config's values; see
+        :meth:`regiontrack.parametric.ParameterLayout.vector`."""
+        return self.parameter_layout.vector(overrides, validate)
+
+    def bind(self, p=None) -> "System":
+        """This system at fixed runtime parameters ``p`` (default: the config's): its Functions
+        no longer take p (they call the parametric ones with p as a constant, so the
+        expressions stay those of the symbolic build), and config, regions, x0, theta_hat0 and
+        theta_true are those of p.  For code that knows nothing of p (plots, metrics, export)."""
+        if not self.is_parametric:
+            return self
+        layout = self.parameter_layout
+        p = layout.defaults() if p is None else np.asarray(p, dtype=float).ravel()
+        cfg = layout.config_for(p)
+        numeric = build_numeric_parts(cfg, self.model, self.split)
+        x0 = self.x0_for(p)
+        bound = {name: _fix_last_input(getattr(self, name), p)
+                 for name in _FUNCTION_FIELDS if getattr(self, name) is not None}
+        return dataclasses.replace(
+            self, config=cfg, x0=x0, theta_hat0=x0[12:12 + self.n_theta].copy(), parameter_layout=ParameterLayout([], cfg),
+            p=ca.SX(0, 1), initial_state=None, **numeric, **bound)
+
+    def x0_for(self, p=None) -> np.ndarray:
+        """x(0) for runtime parameters p (default: the config's)."""
+        if not self.is_parametric:
+            return self.x0.copy()
+        p = self.parameter_layout.defaults() if p is None else np.asarray(p, dtype=float).ravel()
+        return np.array(self.initial_state(p)).ravel()
 
     @property
     def parameter_names(self) -> list[str]:
@@ -166,6 +216,9 @@ class System:
 
 
 def _gain_vector(gain, n: int) -> np.ndarray:
+    if is_symbolic(gain) or (isinstance(gain, list) and any(is_symbolic(g) for g in gain)):
+        entries = gain if isinstance(gain, list) else [gain]
+        return list(entries) * n if len(entries) == 1 else list(entries)
     return np.broadcast_to(np.atleast_1d(np.asarray(gain, dtype=float)), (n,)).copy()
 
 
@@ -181,40 +234,60 @@ def build(cfg) -> System:
     """
     start = time.perf_counter()
     cfg = load_config(cfg)
+    # scfg: cfg with the runtime parameters (if any) as entries of the symbol p
+    scfg, layout, p = symbolize(cfg)
     model = VehicleModel(cfg.vehicle.parameters, cfg.vehicle.structure.model_dump())
     try:
         split = split_parameters(model, cfg.adaptation.parameters)
     except ValueError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
-    task_regions = [make_region(r) for r in cfg.regions]
+    values = [scfg.vehicle.parameters[n] for n in model.parameter_names]
+    vehicle_symbolic = any(is_symbolic(v) for v in values)
+    if vehicle_symbolic:   # the plant's values and the model's known part are runtime parameters
+        p_true = column(values)
+        split = dataclasses.replace(split, full=ca.vertcat(*[
+            split.theta[split.names.index(n)] if n in split.names else v
+            for n, v in zip(model.parameter_names, values)]))
+        theta_true = column([scfg.vehicle.parameters[n] for n in split.names]) if split.names else ca.DM(0, 1)
+    else:
+        p_true = ca.DM(model.parameter_values)
+        theta_true = ca.DM(split.true_values)
+    task_regions = [make_region(r) for r in scfg.regions]
     if cfg.controller.type in ("point", "smc", "stsmc"):   # the same law on regions shrunk to their centres
         regions = [make_region(r) for r in point_tracking_config(cfg).regions]
+        numeric_regions = regions
     else:
         regions = task_regions
-    if _interior_point(regions) is None:
+        numeric_regions = [make_region(r) for r in cfg.regions] if layout.size else regions
+    if _interior_point(numeric_regions) is None:
         raise ConfigError([("regions", "the regions have no common interior: no point satisfies all "
                                        "f_i < 0 at once (check centers, widths and half-spaces)")])
 
     t = ca.SX.sym("t")
-    eta_o = ca.vertcat(*[parse_expression(e, {"t": t}) for e in cfg.reference.eta_o])
-    scaling = cfg.reference.scaling
+    ref = scfg.reference
+    if ref.waypoints is not None:
+        eta_o = waypoint_reference(t, ref.waypoints.times, ref.waypoints.poses)
+    else:
+        eta_o = ca.vertcat(*[parse_expression(e, {"t": t}) for e in ref.eta_o])
+    scaling = ref.scaling
     if isinstance(scaling[0], list):
         S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": t}) for e in row]) for row in scaling])
     else:
         S = ca.diag(ca.vertcat(*[parse_expression(e, {"t": t}) for e in scaling]))
     n_theta = len(split.names)
     gains = Gains(
-        Kv=np.diag(cfg.controller.Kv),
-        Ld=np.diag(_gain_vector(cfg.adaptation.gain, n_theta)),
-        alpha=float(cfg.controller.alpha),
+        Kv=_diagonal(scfg.controller.Kv),
+        Ld=_diagonal(_gain_vector(scfg.adaptation.gain, n_theta)),
+        alpha=scfg.controller.alpha if is_symbolic(scfg.controller.alpha) else float(scfg.controller.alpha),
     )
     try:
         law = build_control_law(model, split, regions, eta_o, S, t, gains, _damping_schedule(cfg, regions))
     except NonlinearParametrizationError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
     if cfg.controller.type == "pd":
-        Kd = cfg.controller.Kd if cfg.controller.Kd is not None else cfg.controller.Kv
-        law = pd_gravity_law(law, model, model.parameter_values, cfg.controller.Kp, Kd)
+        Kd = scfg.controller.Kd if scfg.controller.Kd is not None else scfg.controller.Kv
+        law = pd_gravity_law(law, model, p_true if vehicle_symbolic else model.parameter_values,
+                             scfg.controller.Kp, Kd)
     if cfg.controller.type in ("smc", "stsmc"):
         sm = cfg.controller.sliding_mode
         law = sliding_mode_law(law, split.true_values, cfg.controller.type, cfg.controller.Kv, sm.gain, sm.layer,
@@ -222,20 +295,26 @@ def build(cfg) -> System:
     theta_hat0 = _initial_estimate(cfg, split)
     law = _robust_adaptation(cfg, law, split, gains, theta_hat0)
 
+    # with runtime parameters every Function takes p as its last input
+    def function(name, inputs, outputs, names_in, names_out):
+        if layout.size:
+            inputs, names_in = [*inputs, p], [*names_in, "p"]
+        return ca.Function(name, inputs, outputs, names_in, names_out)
+
     eta, v, theta_hat = law.eta, law.v, law.theta_hat
     tau_sym = ca.SX.sym("tau", 6)
     eta_dot_plant, v_dot_plant = model.forward_dynamics(split.full, eta, v, tau_sym)
-    dynamics = ca.Function("dynamics", [eta, v, tau_sym, split.theta], [eta_dot_plant, v_dot_plant],
-                           ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
+    dynamics = function("dynamics", [eta, v, tau_sym, split.theta], [eta_dot_plant, v_dot_plant],
+                        ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
 
     vr_sym, ar_sym = ca.SX.sym("vr", 6), ca.SX.sym("vr_dot", 6)
     from .parameters import regressor as make_regressor
     Yd_sym, y0_sym = make_regressor(model.inverse_dynamics(split.full, eta, v, vr_sym, ar_sym), split)
-    regressor = ca.Function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
-                            ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
+    regressor = function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
+                         ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
 
     state = [law.state] if law.state is not None else []
-    controller = ca.Function(
+    controller = function(
         "controller", [t, eta, v, theta_hat] + state,
         [law.tau, law.theta_hat_dot, law.sliding, law.reference_velocity, law.reference_acceleration,
          law.region_error, law.f, law.eta_o, law.potential],
@@ -245,15 +324,14 @@ def build(cfg) -> System:
 
     # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat],
     # then the thrusts when they lag); without plant options this is exactly the paper's plant
-    p_true = ca.DM(model.parameter_values)
     plant = _build_plant(cfg, model, p_true, t, eta, v, law.tau)
     eta_dot, v_dot = plant["eta_dot"], plant["v_dot"]
     x = ca.vertcat(eta, v, theta_hat, plant["extra"], *state)
     x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot, plant["extra_dot"], *([law.state_dot] if state else []))
-    closed_loop = ca.Function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
+    closed_loop = function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
     plant_outputs = None
     if plant["extended"]:
-        plant_outputs = ca.Function(
+        plant_outputs = function(
             "plant_outputs", [t, x],
             [plant["tau_applied"], plant["thrust"], plant["thrust_demand"], plant["current"]],
             ["t", "x"], ["tau_applied", "thrust", "thrust_demand", "current"])
@@ -262,47 +340,57 @@ def build(cfg) -> System:
     M_true = model.mass_matrix(p_true)
     D_true = model.damping_matrix(p_true, v)
     s = law.sliding
-    d_theta = theta_hat - ca.DM(split.true_values)
-    Ld_inv = ca.DM(np.linalg.inv(gains.Ld)) if n_theta else ca.DM(0, 0)
+    d_theta = theta_hat - theta_true
+    if isinstance(gains.Ld, ca.SX):
+        Ld_inv = ca.diag(1 / ca.diag(gains.Ld))
+    else:
+        Ld_inv = ca.DM(np.linalg.inv(gains.Ld)) if n_theta else ca.DM(0, 0)
+    Kv = gains.Kv if isinstance(gains.Kv, ca.SX) else ca.DM(gains.Kv)
     V_kinetic = 0.5 * s.T @ M_true @ s
     V_parameter = 0.5 * d_theta.T @ Ld_inv @ d_theta
     V = V_kinetic + law.potential + V_parameter
     if law.damping is None:
-        V_dot_bound = (-s.T @ ca.DM(gains.Kv) @ s - s.T @ D_true @ s
+        V_dot_bound = (-s.T @ Kv @ s - s.T @ D_true @ s
                        - gains.alpha * law.region_error.T @ law.region_error)
     else:   # region-scheduled damping: Kv s -> Kv(eta, t) s (docs/energy_aware.md, eq. E5)
         V_dot_bound = (-s.T @ law.damping - s.T @ D_true @ s
                        - gains.alpha * law.region_error.T @ law.region_error)
-    lyapunov = ca.Function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
-    lyapunov_terms = ca.Function("lyapunov_terms", [t, x], [V_kinetic, law.potential, V_parameter],
-                                 ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
-    monitor = ca.Function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
-                          ["t", "x"], ["pitch_margin", "grad_f"])
+    lyapunov = function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
+    lyapunov_terms = function("lyapunov_terms", [t, x], [V_kinetic, law.potential, V_parameter],
+                              ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
+    monitor = function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
+                       ["t", "x"], ["pitch_margin", "grad_f"])
 
     eta0 = cfg.initial_state.eta_values()
     n_state = law.state.numel() if state else 0
     x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
                          np.zeros(plant["extra"].numel()),    # thrusters start at rest
                          np.zeros(n_state)])                  # controller states (z(0) = 0)
+    initial_state = None
+    if layout.size:   # x(0) as a function of p: the initial state, theta_hat(0) and theta_d may be marked
+        x0_sym = ca.vertcat(*[parse_expression(e, {}) for e in scfg.initial_state.eta],
+                            *[ca.SX(e) for e in scfg.initial_state.v],
+                            _initial_estimate(scfg, split, theta_true), ca.SX.zeros(plant["extra"].numel() + n_state))
+        initial_state = ca.Function("initial_state", [p], [x0_sym], ["p"], ["x0"])
 
     if cfg.controller.type in ("point", "smc", "stsmc"):
         f_task, grad_task = _region_functions(task_regions, S @ law.d_eta)
     else:
         f_task, grad_task = law.f, law.grad_f
-    # |df_i/d eta| = |(df_i/d dEtaS) S|: "within tol of the boundary" in world units (m, rad)
-    task_region = ca.Function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2((grad_task @ S)**2))],
-                              ["t", "eta"], ["f", "grad_norm"])
+    # |df/d eta| = |(df_i/d dEtaS) S|: "within tol of the boundary" in world units (m, rad)
+    task_region = function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2((grad_task @ S)**2))],
+                           ["t", "eta"], ["f", "grad_norm"])
 
     return System(
         config=cfg, model=model, regions=regions, split=split, law=law, gains=gains,
         dynamics=dynamics, regressor=regressor, controller=controller, closed_loop=closed_loop,
         lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
         build_seconds=time.perf_counter() - start,
-        region_gains=np.array([k for r in regions for k in r.gains()]),
+        region_gains=np.array([k for r in numeric_regions for k in r.gains()]),
         task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
         current=plant["current_model"], n_extra=int(plant["extra"].numel()) + n_state,
         extra_state_names=plant["extra_names"] + [f"controller_state[{j}]" for j in range(n_state)],
-        n_controller_states=n_state,
+        n_controller_states=n_state, parameter_layout=layout, p=p, initial_state=initial_state,
     )
 
 
@@ -315,6 +403,33 @@ def _damping_schedule(cfg: Config, regions: list[rg.Region]) -> DampingSchedule 
     widths = [w for region, w in zip(regions, per_entry) for _ in region.gains()]
     band = None if ds.dead_band is None else _gain_vector(ds.dead_band, 6)
     return DampingSchedule(np.asarray(ds.inside, dtype=float), np.asarray(widths), band, ds.layer)
+
+
+_FUNCTION_FIELDS = ("dynamics", "regressor", "controller", "closed_loop", "lyapunov", "monitor", "task_region",
+                    "lyapunov_terms", "plant_outputs")
+
+
+def _fix_last_input(function: ca.Function, p: np.ndarray) -> ca.Function:
+    """``function`` without its last input p, which is passed as the constant ``p`` at each call."""
+    inputs = [ca.MX.sym(function.name_in(i), function.sparsity_in(i)) for i in range(function.n_in() - 1)]
+    outputs = function.call([*inputs, ca.DM(p)])
+    return ca.Function(function.name(), inputs, outputs, function.name_in()[:-1], function.name_out())
+
+
+def build_numeric_parts(cfg: Config, model: VehicleModel, split: ParameterSplit) -> dict:
+    """The numeric System fields of a config (regions for the limits and gains, true theta)."""
+    shrunk = cfg.controller.type in ("point", "smc", "stsmc")
+    regions = [make_region(r) for r in (point_tracking_config(cfg).regions if shrunk else cfg.regions)]
+    true_values = np.array([cfg.vehicle.parameters[n] for n in split.names], dtype=float)
+    return {"regions": regions, "region_gains": np.array([k for r in regions for k in r.gains()]),
+            "split": dataclasses.replace(split, true_values=true_values)}
+
+
+def _diagonal(values):
+    """diag(values): a NumPy array, or ca.SX when some entries are runtime parameters."""
+    if any(is_symbolic(v) for v in values):
+        return ca.diag(ca.vertcat(*values))
+    return np.diag(values)
 
 
 def _region_functions(regions: list[rg.Region], d_eta_scaled):
@@ -409,8 +524,14 @@ def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_comman
     return out
 
 
-def _initial_estimate(cfg: Config, split: ParameterSplit) -> np.ndarray:
+def _initial_estimate(cfg: Config, split: ParameterSplit, theta_true=None):
+    """theta_hat(0) (NumPy); with ``theta_true`` (SX) an expression of the runtime parameters."""
     est = cfg.adaptation.initial_estimate
+    if theta_true is not None:
+        true = [theta_true[i] for i in range(len(split.names))]
+        if isinstance(est, dict):
+            return column([est.get(n, v) for n, v in zip(split.names, true)]) if true else ca.SX(0, 1)
+        return est * theta_true
     if isinstance(est, dict):
         return np.array([est.get(n, v) for n, v in zip(split.names, split.true_values)], dtype=float)
     return float(est) * split.true_values

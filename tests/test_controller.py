@@ -103,10 +103,46 @@ CONFIG_CASES = {
         regions=[{"type": "sphere", "radius": 0.8, "kp": 1000}, ORIENTATION_BOX]),
 }
 
+# The same laws with numbers marked as runtime parameters (config ``parameters:``): built with
+# those numbers symbolic, then evaluated at a random p (each marked number scaled by a factor
+# in [0.7, 1.3]); every test over CONFIG_CASES runs on these too.
+CONFIG_CASES.update({
+    "paper_cube_p": dict(rt.load_config(CONFIGS / "paper_cube.yaml").model_dump(),
+                         parameters=["controller.Kv", "controller.alpha", "adaptation.gain", "regions[0]"]),
+    "subset_adapted_p": dict(CONFIG_CASES["subset_adapted"],
+                             parameters=["vehicle.parameters", "adaptation.initial_estimate", "controller.Kv",
+                                         "regions[0].radius", "regions[1].kp", "reference.eta_o[1]",
+                                         "reference.eta_o[2]", "reference.scaling[3]"]),
+    "waypoints_p": minimal_config(
+        reference={"waypoints": {"times": [0, 20, 35, 65],
+                                 "poses": [[5, -2, 3, 0, 0, 0], [6, -1, 3.5, 0.05, 0, 0.2],
+                                           [5.5, -2.5, 4, 0, -0.05, 0.1], [5, -2, 4.5, 0, 0, 0]]},
+                   "scaling": ["1 + 0.1*t"] * 3 + [1, 1, 1]},
+        regions=CONFIG_CASES["potential_limit_mixed"]["regions"],
+        parameters=["reference.waypoints", "regions", "controller.Kv"]),
+})
+
+
+def random_parameters(system, seed=0):
+    """Each marked number scaled by a random factor in [0.7, 1.3] (keeps signs and orderings
+    of a box or band; waypoint times are moved by at most 30 % of the smallest gap)."""
+    rng = np.random.default_rng(seed)
+    p = system.parameter_vector()
+    paths = system.parameter_layout.element_paths
+    factor = rng.uniform(0.7, 1.3, p.size)
+    times = np.array(["waypoints.times" in path for path in paths])
+    if times.any():
+        gap = np.diff(p[times]).min()
+        moved = p[times] + 0.15 * gap * rng.uniform(-1, 1, times.sum())
+        factor[times] = 1.0
+        p[times] = moved
+    return system.parameter_vector(dict(zip(paths, p * factor)))
+
 
 @lru_cache(maxsize=None)
 def get_system(name):
-    return rt.build(CONFIG_CASES[name])
+    system = rt.build(CONFIG_CASES[name])
+    return system.bind(random_parameters(system)) if system.is_parametric else system
 
 
 @lru_cache(maxsize=None)
@@ -250,11 +286,24 @@ def sample_states(name, n=N_STATES, seed=0, min_distance=0.0):
 
 
 # ----------------------------------------------------------------------------- NumPy re-derivation
+def numpy_law_at(which, system):
+    """NumpyLaw(which) with the gains and box of a (bound) parametric system's config."""
+    law, cfg = NumpyLaw(which), system.config
+    law.Kv, law.alpha = np.diag(cfg.controller.Kv), cfg.controller.alpha
+    law.Ld = np.diag(np.broadcast_to(cfg.adaptation.gain, (9,)))
+    law.b, law.kp = np.array(cfg.regions[0].half_widths), np.broadcast_to(cfg.regions[0].kp, (6,))
+    return law
+
+
 @pytest.mark.parametrize("name, law", [("paper_cube", NumpyLaw("paper_cube")),
                                        ("paper_pipe", NumpyLaw("paper_pipe")),
-                                       ("potential_limit", NumpyLaw("paper_cube", limit=0.02))])
+                                       ("potential_limit", NumpyLaw("paper_cube", limit=0.02)),
+                                       ("paper_cube_p", None)])
 def test_controller_matches_numpy_rederivation(name, law):
     system = get_system(name)
+    if law is None:   # the runtime-parameter case: the NumPy law with the numbers of p
+        law = numpy_law_at("paper_cube", system)
+        assert not np.allclose(law.Kv, NumpyLaw("paper_cube").Kv)
     states, inside = sample_states(name, n=60, seed=1, min_distance=1e-3)
     assert inside.sum() >= 5 and (~inside).sum() >= 5
     if np.isfinite(law.limit):  # some states beyond the limit, some between boundary and limit
