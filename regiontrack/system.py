@@ -174,8 +174,13 @@ class System:
         x0 = self.x0_for(p)
         bound = {name: _fix_last_input(getattr(self, name), p)
                  for name in _FUNCTION_FIELDS if getattr(self, name) is not None}
+        fixed = ca.DM(p)
+        law = dataclasses.replace(self.law, **{
+            f.name: ca.substitute(getattr(self.law, f.name), self.p, fixed)
+            for f in dataclasses.fields(self.law) if f.name not in ("t", "eta", "v", "theta_hat", "state")
+            and isinstance(getattr(self.law, f.name), ca.SX)})
         return dataclasses.replace(
-            self, config=cfg, x0=x0, theta_hat0=x0[12:12 + self.n_theta].copy(), parameter_layout=ParameterLayout([], cfg),
+            self, config=cfg, x0=x0, law=law, theta_hat0=x0[12:12 + self.n_theta].copy(), parameter_layout=ParameterLayout([], cfg),
             p=ca.SX(0, 1), initial_state=None, **numeric, **bound)
 
     def x0_for(self, p=None) -> np.ndarray:
