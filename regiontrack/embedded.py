@@ -218,15 +218,20 @@ def export_functions(system) -> dict[str, ca.Function]:
       parameters as input
     - ``rt_plant_rk4_gen``: (eta, v, tau, theta, h) -> (eta_next, v_next), one RK4 step of the
       plant with tau held over the step
+
+    With runtime parameters the controller takes p last, (t, eta, v, theta_hat, p) (see
+    :mod:`regiontrack.embedded_params`); the SIL plant is the plant at the config's values.
     """
     n = system.n_theta
     t = ca.SX.sym("t")
     eta, v = ca.SX.sym("eta", 6), ca.SX.sym("v", 6)
     theta_hat = ca.SX.sym("theta_hat", n)
-    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat)
-    controller = ca.Function(CONTROLLER, [t, eta, v, theta_hat],
+    p = {"p": ca.SX.sym("p", system.n_p)} if system.is_parametric else {}
+    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **p)
+    controller = ca.Function(CONTROLLER, [t, eta, v, theta_hat, *p.values()],
                              [c["tau"], c["theta_hat_dot"], c["dxi"], c["s"]],
-                             ["t", "eta", "v", "theta_hat"], ["tau", "theta_hat_dot", "dxi", "s"])
+                             ["t", "eta", "v", "theta_hat", *p], ["tau", "theta_hat_dot", "dxi", "s"])
+    system = system.bind()
 
     tau, theta, h = ca.SX.sym("tau", 6), ca.SX.sym("theta", n), ca.SX.sym("h")
 
@@ -528,7 +533,8 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
     _check_choice("target", target, TARGETS)
     start = time.perf_counter()
     cfg: Config = load_config(config)
-    system = build(cfg)
+    parametric = build(cfg)
+    system = parametric.bind()   # at the config's values: the Python side of every check
     if system.n_controller_states:
         raise ConfigError([("controller.type", f"{cfg.controller.type} has internal controller states; the "
                                                "firmware export handles the stateless controllers only")], None)
@@ -545,7 +551,7 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
             raise EmbeddedExportError("--verify compares with the Python runner, whose plant has the config's "
                                       "current/thrusters; the exported SIL plant does not: drop --verify "
                                       "or the plant section")
-    functions = export_functions(system)
+    functions = export_functions(parametric)
     generated = {}
     for name, function in functions.items():
         source, header, work = generate_c(function, precision)
@@ -558,6 +564,14 @@ def export_controller(config, out_dir, precision: str = "double", target: str = 
         files[f"src/{name}.h"] = header
 
     values = _template_values(system, cfg, precision, target, report.work, rt_version)
+    values["N_P"] = str(parametric.n_p)
+    if parametric.is_parametric:
+        from .embedded_params import params_header
+
+        files["src/regiontrack_params.h"] = params_header(parametric.parameter_layout, precision,
+                                                           values["CONFIG_NAME"], rt_version)
+        report.messages.append(f"runtime parameters: {parametric.n_p} numbers in rt_params_t "
+                               "(src/regiontrack_params.h), set with rt_controller_set_params")
     for template, destination in TEMPLATE_FILES.items():
         text = (TEMPLATE_DIR / template).read_text()
         files[destination] = _substitute(text, values, template)
@@ -965,13 +979,14 @@ def python_trajectory(system, cache_dir=None):
 def _verify_trajectory(system, cfg, out: Path, precision: str, timeout: float, cache_dir=None) -> dict[str, Any]:
     results = python_trajectory(system, cache_dir)
     csv_path = out / "build/host/trajectory.csv"
-    _make(out, ["run"], timeout)
+    keep = {"EXAMPLE_ARGS": "--keep-params"} if cfg.parameters else None   # the config's values throughout
+    _make(out, ["run"], timeout, variables=keep)
     _, csv_data = read_csv(csv_path)
     comparison = compare_trajectories(csv_data, results.t, results.x)
     comparison["python_status"] = results.status
     comparison["duration"] = float(cfg.simulation.duration)
     if precision == "float":
-        _make(out, ["run-plain"], timeout)
+        _make(out, ["run-plain"], timeout, variables=keep)
         _, plain = read_csv(out / "build/host/trajectory_plain.csv")
         comparison["plain"] = compare_trajectories(plain, results.t, results.x)
     return comparison

@@ -72,11 +72,11 @@ $(B)/bench: $(B)/bench.o $(CTRL_OBJ)
 	$(CC) $(LDFLAGS) $^ -lm -o $@
 
 run: $(B)/example
-	./$(B)/example > $(B)/trajectory.csv
+	./$(B)/example $(EXAMPLE_ARGS) > $(B)/trajectory.csv
 	@echo "wrote $(B)/trajectory.csv"
 
 run-plain: $(B)/example_plain
-	./$(B)/example_plain > $(B)/trajectory_plain.csv
+	./$(B)/example_plain $(EXAMPLE_ARGS) > $(B)/trajectory_plain.csv
 	@echo "wrote $(B)/trajectory_plain.csv"
 
 bench: $(B)/bench

@@ -3,7 +3,12 @@
  * generated plant, integrated with classical RK4, trajectory as CSV on stdout.
  * Exported by regiontrack @RT_VERSION@ for config @CONFIG_NAME@ (@PRECISION@ precision).
  *
- * usage: example [--zoh] [--duration SECONDS] [--step SECONDS]
+ * usage: example [--zoh] [--duration SECONDS] [--step SECONDS] [--keep-params]
+ *
+ * With runtime parameters (RT_N_P > 0) the example changes them half-way through the run
+ * (RT_PARAMS_DEMO_CHANGE: a region size and a waypoint) with rt_controller_set_params, and
+ * shows that an invalid set (a negative first gain or size) is refused and changes nothing;
+ * --keep-params runs with the config's values throughout.
  *
  * Default mode: the state x = [eta; v; theta_hat] is integrated by RK4 with
  * the controller evaluated at every RK4 stage - the same scheme as the Python
@@ -147,6 +152,25 @@ static void print_header(void)
     printf("\n");
 }
 
+#if RT_N_P > 0
+/* The mid-run change: RT_PARAMS_DEMO_CHANGE, then an invalid set that must be refused. */
+static int change_parameters(rt_controller_t *ctrl, double t)
+{
+    rt_params_t prm, bad;
+    int status, index;
+    rt_controller_get_params(ctrl, &prm);
+    bad = prm;
+    RT_PARAMS_DEMO_CHANGE((&prm));
+    status = rt_controller_set_params(ctrl, &prm, &index);
+    fprintf(stderr, "t = %g s: rt_controller_set_params(%s) -> %d\n", t, RT_PARAMS_DEMO_DESCRIPTION, status);
+    if (status != RT_OK) return status;
+    ((rt_real *)&bad)[0] = (rt_real)NAN;   /* the first number of the first field */
+    status = rt_controller_set_params(ctrl, &bad, &index);
+    fprintf(stderr, "t = %g s: an invalid set (p[0] = NaN) -> %d (bad index %d), previous kept\n", t, status, index);
+    return RT_OK;
+}
+#endif
+
 static int print_sample(rt_controller_t *ctrl, double t, const rt_real *x)
 {
     rt_controller_output_t out;
@@ -163,12 +187,14 @@ int main(int argc, char **argv)
     static rt_controller_t ctrl;
     rt_real x[NX_ALLOC] = RT_SIM_X0_INIT;
     long samples = RT_SIM_SAMPLES, steps_per_sample = RT_SIM_STEPS_PER_SAMPLE, k, j;
-    int i, zoh = 0, status;
+    int i, zoh = 0, status, keep_params = 0;
     double t = 0.0, h = RT_SIM_STEP;
 
     for (i = 1; i < argc; ++i) {
         if (strcmp(argv[i], "--zoh") == 0) {
             zoh = 1;
+        } else if (strcmp(argv[i], "--keep-params") == 0) {
+            keep_params = 1;
         } else if (strcmp(argv[i], "--duration") == 0 && i + 1 < argc) {
             samples = (long)floor(atof(argv[++i]) / RT_SIM_OUTPUT_STEP + 0.5);
         } else if (strcmp(argv[i], "--step") == 0 && i + 1 < argc) {
@@ -180,7 +206,7 @@ int main(int argc, char **argv)
             }
             h = RT_SIM_OUTPUT_STEP / (double)steps_per_sample;
         } else {
-            fprintf(stderr, "usage: %s [--zoh] [--duration SECONDS] [--step SECONDS]\n", argv[0]);
+            fprintf(stderr, "usage: %s [--zoh] [--duration SECONDS] [--step SECONDS] [--keep-params]\n", argv[0]);
             return 64;
         }
     }
@@ -192,7 +218,13 @@ int main(int argc, char **argv)
     }
     print_header();
     print_sample(&ctrl, t, x);
+    (void)keep_params;
     for (k = 1; k <= samples; ++k) {
+#if RT_N_P > 0
+        if (!keep_params && k == samples / 2 + 1 && change_parameters(&ctrl, t) != RT_OK) {
+            return 1;
+        }
+#endif
         for (j = 0; j < steps_per_sample; ++j) {
             status = zoh ? zoh_step(&ctrl, t, h, x) : rk4_step(&ctrl, t, h, x);
             t = t + h;

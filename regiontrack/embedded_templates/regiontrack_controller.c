@@ -8,7 +8,12 @@
 #include <math.h>
 
 /* The generated function's input and output slots. */
+#if RT_N_P > 0
+enum { RT_IN_T = 0, RT_IN_ETA, RT_IN_V, RT_IN_THETA_HAT, RT_IN_P, RT_N_IN };
+static const rt_params_t rt_params_default = RT_PARAMS_DEFAULT_INIT;
+#else
 enum { RT_IN_T = 0, RT_IN_ETA, RT_IN_V, RT_IN_THETA_HAT, RT_N_IN };
+#endif
 enum { RT_OUT_TAU = 0, RT_OUT_THETA_HAT_DOT, RT_OUT_DXI, RT_OUT_S, RT_N_OUT };
 
 /* Compile-time checks: the pointer arrays must hold all inputs and outputs. */
@@ -49,6 +54,9 @@ int rt_controller_init(rt_controller_t *ctrl, rt_real *work, size_t n_work,
         ctrl->theta_hat[i] = (theta_hat0 != NULL && i < RT_N_THETA) ? theta_hat0[i] : rt_theta_hat0[i];
         ctrl->theta_hat_comp[i] = 0;
     }
+#if RT_N_P > 0
+    rt_params_pack(&rt_params_default, ctrl->p);
+#endif
     ctrl->initialized = 1;
     return RT_OK;
 }
@@ -78,6 +86,9 @@ int rt_controller_eval(rt_controller_t *ctrl, rt_real t, const rt_real *eta, con
     ctrl->arg[RT_IN_ETA] = eta;
     ctrl->arg[RT_IN_V] = v;
     ctrl->arg[RT_IN_THETA_HAT] = theta_hat;
+#if RT_N_P > 0
+    ctrl->arg[RT_IN_P] = ctrl->p;
+#endif
     ctrl->res[RT_OUT_TAU] = out->tau;
     ctrl->res[RT_OUT_THETA_HAT_DOT] = out->theta_hat_dot;
     ctrl->res[RT_OUT_DXI] = out->dxi;
@@ -133,3 +144,30 @@ const char *rt_controller_parameter_name(int i)
 {
     return (i >= 0 && i < RT_N_THETA) ? rt_parameter_names[i] : NULL;
 }
+
+#if RT_N_P > 0
+int rt_controller_set_params(rt_controller_t *ctrl, const rt_params_t *params, int *bad_index)
+{
+    int bad;
+    if (bad_index != NULL) {
+        *bad_index = -1;
+    }
+    if (ctrl == NULL || params == NULL) {
+        return RT_ERR_ARGUMENT;
+    }
+    bad = rt_params_first_invalid(params);
+    if (bad != 0) {
+        if (bad_index != NULL) {
+            *bad_index = bad - 1;
+        }
+        return RT_ERR_PARAMS;
+    }
+    rt_params_pack(params, ctrl->p);
+    return RT_OK;
+}
+
+void rt_controller_get_params(const rt_controller_t *ctrl, rt_params_t *params)
+{
+    rt_params_unpack(ctrl->p, params);
+}
+#endif

@@ -42,6 +42,12 @@ typedef casadi_int rt_int;
 /** 1 if rt_real is float, 0 if it is double. */
 #define RT_REAL_IS_FLOAT @REAL_IS_FLOAT@
 
+/** Number of runtime parameters (the config's `parameters:`); 0: every number is compiled in. */
+#define RT_N_P @N_P@
+#if RT_N_P > 0
+#include "regiontrack_params.h"   /* rt_params_t, its defaults and checks */
+#endif
+
 /* ------------------------------------------------------------------ sizes */
 #define RT_N_ETA 6      /**< eta = [x y z phi theta psi]: m, m, m, rad, rad, rad (earth frame, zyx Euler) */
 #define RT_N_V 6        /**< v = [u v w p q r]: m/s, m/s, m/s, rad/s, rad/s, rad/s (body frame) */
@@ -75,6 +81,7 @@ typedef casadi_int rt_int;
 #define RT_ERR_NOT_INITIALIZED (-3) /**< rt_controller_init() was not called (or failed) */
 #define RT_ERR_EVAL (-4)          /**< the generated function returned an error */
 #define RT_ERR_NOT_FINITE (-5)    /**< an output is NaN or infinite (outputs are still written) */
+#define RT_ERR_PARAMS (-6)        /**< rt_controller_set_params: a value fails its check (previous kept) */
 
 /** Controller instance: owned by the caller, filled by rt_controller_init(). */
 typedef struct rt_controller {
@@ -84,6 +91,9 @@ typedef struct rt_controller {
     rt_int *iw;                                 /**< caller's integer work memory */
     rt_real theta_hat[RT_N_THETA_ALLOC];        /**< current parameter estimate (used by rt_controller_step) */
     rt_real theta_hat_comp[RT_N_THETA_ALLOC];   /**< compensation of the summation theta_hat += dt * theta_hat_dot */
+#if RT_N_P > 0
+    rt_real p[RT_N_P];                          /**< runtime parameters in force (rt_controller_set_params) */
+#endif
     int initialized;                            /**< nonzero after a successful init */
 } rt_controller_t;
 
@@ -146,6 +156,21 @@ void rt_controller_set_theta_hat(rt_controller_t *ctrl, const rt_real *theta_hat
 
 /** Name of parameter i of theta (e.g. "m_T"), or NULL if i is out of range. */
 const char *rt_controller_parameter_name(int i);
+
+#if RT_N_P > 0
+/**
+ * Replace the runtime parameters (rt_controller_init starts with RT_PARAMS_DEFAULT_INIT).
+ * Takes effect at the next evaluation; theta_hat is kept.
+ *
+ * @param bad_index  if not NULL, receives -1, or the index in p of the first failed value
+ * @return RT_OK, RT_ERR_ARGUMENT, or RT_ERR_PARAMS (a value is not finite, a gain or size is
+ *         not positive, waypoint times do not increase): then the previous parameters are kept
+ */
+int rt_controller_set_params(rt_controller_t *ctrl, const rt_params_t *params, int *bad_index);
+
+/** The runtime parameters in force. */
+void rt_controller_get_params(const rt_controller_t *ctrl, rt_params_t *params);
+#endif
 
 #ifdef __cplusplus
 }
