@@ -25,6 +25,7 @@ examples:
   regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f
   regiontrack sweep configs/sweeps/cube_initial_poses.yaml --out results/sweeps/cube --workers 2
   regiontrack study energy --quick                  # does region tracking save energy? (reduced study)
+  regiontrack pil configs/cube.yaml --duration 1 --precision float
 
 A config is YAML: vehicle parameters, adapted parameters, gains, the moving
 reference eta_o(t) and scaling S(t) as expressions of t, a list of regions,
@@ -115,6 +116,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Region tracking (paper law and scheduled damping) against adaptive point tracking, PD + g, "
                     "SMC and super-twisting SMC in currents of 0-0.3 m/s; writes energy.md, energy.csv, "
                     "energy_summary.json and figures."))
+    pil = sub.add_parser("pil", help="processor-in-the-loop: the exported controller on the emulated Cortex-M4F")
+    from .pil import build_parser as pil_options
+    pil_options(pil)
     return parser
 
 
@@ -325,6 +329,10 @@ def _dispatch(args, parser) -> int:
             from .embedded import run_args
 
             return run_args(args)
+        if args.command == "pil":
+            from .pil import run_args as run_pil_args
+
+            return run_pil_args(args)
     except ConfigError as exc:
         return _report_config_error(exc, getattr(args, "config", None))
     except (EnvironmentProblem, CompilationError) as exc:

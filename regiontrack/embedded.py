@@ -101,6 +101,7 @@ TEMPLATE_FILES = {
     "check_symbols.sh": "tools/check_symbols.sh",
     "count_region.awk": "tools/count_region.awk",
     "m4_main.c": "m4/m4_main.c",
+    "pil_main.c": "m4/pil_main.c",
     "size_probe.c": "m4/size_probe.c",
     "startup.S": "m4/startup.S",
     "m4.ld": "m4/m4.ld",

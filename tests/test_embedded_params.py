@@ -136,3 +136,20 @@ def test_example_changes_a_region_and_a_waypoint_mid_run(export, cache_dir):
     assert np.max(np.abs(kept[-1, 1:4] - moved[-1, 1:4])) > 1e-3    # and it acts after it
     python = Simulator(rt.build(cfg), cache_dir=cache_dir, progress=False).run()
     assert np.max(np.abs(kept[:, 1:1 + python.x.shape[1]] - python.x)) < 1e-9
+
+
+@pytest.mark.skipif(shutil.which("qemu-system-arm") is None or shutil.which("arm-none-eabi-gcc") is None,
+                    reason="needs qemu-system-arm and arm-none-eabi-gcc (make embedded-tools)")
+def test_processor_in_the_loop_one_second(tmp_path):
+    """1 s of configs/cube.yaml with the controller on the emulated Cortex-M4F (float, 200 Hz)."""
+    from regiontrack.pil import run_pil
+
+    report = run_pil(Path(__file__).resolve().parents[1] / "configs/cube.yaml", duration=1.0, step=0.005,
+                     precision="float", out_dir=tmp_path / "pil")
+    assert report.steps == 200 and report.t[-1] == pytest.approx(1.0)
+    assert not any(report.statuses)
+    assert 500 < min(report.instructions_per_call) and max(report.instructions_per_call) < 20000
+    moved = np.max(np.abs(report.x_desktop[-1, :3] - report.x_desktop[0, :3]))
+    assert moved > 1e-3                                   # the loop does something in 1 s
+    assert report.max_position_difference < 1e-4 * moved  # float on the target vs double on the desktop
+    assert 0 < report.max_tau_relative_difference < 1e-4

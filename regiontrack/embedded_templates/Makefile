@@ -125,6 +125,13 @@ $(M)/startup.o: m4/startup.S | build/m4
 $(M)/m4_test.elf: $(M)/startup.o $(M)/m4_main.o $(M4_CTRL_OBJ) m4/m4.ld
 	$(ARM_CC) $(M4_LDFLAGS) --specs=rdimon.specs $(filter %.o,$^) -lm -o $@
 
+# processor-in-the-loop firmware (regiontrack pil): controller on the target, plant on the host
+$(M)/pil_main.o: m4/pil_main.c $(HEADERS) | build/m4
+	$(ARM_CC) $(M4_CFLAGS) $(INC) -c $< -o $@
+
+$(M)/pil.elf: $(M)/startup.o $(M)/pil_main.o $(M4_CTRL_OBJ) m4/m4.ld
+	$(ARM_CC) $(M4_LDFLAGS) --specs=rdimon.specs $(filter %.o,$^) -lm -o $@
+
 $(M)/m4_trace.elf: $(M)/startup.o $(M)/m4_trace.o $(M4_CTRL_OBJ) m4/m4.ld
 	$(ARM_CC) $(M4_LDFLAGS) --specs=rdimon.specs $(filter %.o,$^) -lm -o $@
 
