@@ -63,8 +63,13 @@ NOTES = {
     "ControllerConfig.point": "how `type: point` shrinks the regions to their centres",
     "PointConfig.size": "m or rad: the shrunk region's half-width / radius",
     "PointConfig.transition": "m or rad: where the point tracker's potential turns linear",
-    "ReferenceConfig.eta_o": "six expressions of t (s): x, y, z (m, earth frame NED, z down), phi, theta, psi "
+    "ReferenceConfig.eta_o": "six expressions of t (s) (or give waypoints): x, y, z (m, earth frame NED, z down), phi, theta, psi "
                              "(rad); smooth over the run, pitch away from +-pi/2",
+    "ReferenceConfig.waypoints": "instead of eta_o: a path through poses, a natural cubic spline (C^2) in t",
+    "WaypointsConfig.times": "s, strictly increasing (at least two)",
+    "WaypointsConfig.poses": "one [x, y, z, phi, theta, psi] per time: m (earth frame NED) and rad",
+    "Config.parameters": "key paths of numbers that are runtime parameters (an input p of the compiled "
+                         "functions and of the firmware), e.g. `[controller.Kv, regions[0].half_widths]`",
     "ReferenceConfig.scaling": "S(t): six diagonal expressions of t, or a 6x6 matrix; dimensionless, "
                                "nonsingular and smooth over the run",
     "InitialStateConfig.eta": "eta(0): m (earth frame, NED) and rad; constant expressions such as `pi/18`",
