@@ -106,8 +106,10 @@ CONFIG_CASES = {
 # The same laws with numbers marked as runtime parameters (config ``parameters:``): built with
 # those numbers symbolic, then evaluated at a random p (each marked number scaled by a factor
 # in [0.7, 1.3]); every test over CONFIG_CASES runs on these too.
+_PAPER_CUBE = rt.load_config(CONFIGS / "paper_cube.yaml").model_dump()
 CONFIG_CASES.update({
-    "paper_cube_p": dict(rt.load_config(CONFIGS / "paper_cube.yaml").model_dump(),
+    # (cvodes: the compiled DOP853 driver of integrator auto takes no runtime parameters yet)
+    "paper_cube_p": dict(_PAPER_CUBE, simulation=dict(_PAPER_CUBE["simulation"], integrator="cvodes"),
                          parameters=["controller.Kv", "controller.alpha", "adaptation.gain", "regions[0]"]),
     "subset_adapted_p": dict(CONFIG_CASES["subset_adapted"],
                              parameters=["vehicle.parameters", "adaptation.initial_estimate", "controller.Kv",
