@@ -43,7 +43,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import regiontrack as rt  # noqa: E402
-from regiontrack.simulation import Simulator, ZeroCopyCall  # noqa: E402
+from regiontrack.codegen import compile_functions  # noqa: E402
+from regiontrack.simulation import Simulator, ZeroCopyCall, rk4_step  # noqa: E402
 
 MARKED = ["controller.Kv", "regions[0].half_widths", "regions[1].half_widths"]
 
@@ -80,6 +81,13 @@ def per_call(function, args, repeats: int, calls: int) -> float:
             call(*args)
         times.append((time.perf_counter() - start) / calls)
     return statistics.median(times)
+
+
+def per_call_library(system, cache: Path, name: str):
+    """The controller and one RK4 step of ``system``, compiled together (content-hashed cache)."""
+    n_p = int(getattr(system, "n_p", 0) or 0)
+    return compile_functions([system.controller, rk4_step(system.closed_loop, system.nx, n_p)], name,
+                             cache_dir=cache)
 
 
 def main(argv=None) -> int:
@@ -121,8 +129,9 @@ def main(argv=None) -> int:
         sys_b = rt.build(baked(cfg, same))
         sys_p = rt.build(pcfg)
         p = sys_p.parameter_vector(same)
-        lib_b = Simulator(sys_b, cache_dir=cache / "p", progress=False).compile()
-        lib_p = Simulator(sys_p, cache_dir=cache / "p", progress=False).compile()
+        # the Simulator compiles only what a run calls in C: build the controller and one RK4 step apart
+        lib_b = per_call_library(sys_b, cache / "p", "rt_bench_baked")
+        lib_p = per_call_library(sys_p, cache / "p", "rt_bench_param")
         x0 = sys_b.x0
         nx = sys_b.nx
         ctrl_args = [0.5, x0[:6], x0[6:12], x0[12:12 + sys_b.n_theta]]
