@@ -65,21 +65,25 @@ _UNITS = [
     (r"initial_state\.v", "m/s or rad/s"),
 ]
 
-_TOKEN = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+)\]")
+_TOKEN = re.compile(r"([A-Za-z_]\w*)|\[(\d+)\]")
 
 
 def parse_key_path(path: str) -> list[str | int]:
-    """``'regions[0].half_widths'`` -> ``['regions', 0, 'half_widths']``; ValueError if malformed."""
+    """``'regions[0].half_widths[1]'`` -> ``['regions', 0, 'half_widths', 1]``; ValueError if malformed.
+
+    The one parser of key paths for runtime parameters and sweep axes.
+    """
     parts: list[str | int] = []
-    pos = 0
-    while pos < len(path):
-        m = _TOKEN.match(path, pos)
-        if m is None or (pos == 0 and path.startswith(".")):
-            raise ValueError(f"malformed key path {path!r} at position {pos}")
-        parts.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
-        pos = m.end()
-    if not parts:
-        raise ValueError("empty key path")
+    for name in path.split("."):
+        if not name:
+            raise ValueError(f"malformed key path {path!r}: empty name")
+        pos = 0
+        while pos < len(name):
+            m = _TOKEN.match(name, pos)
+            if m is None or (m.group(1) and pos > 0):
+                raise ValueError(f"malformed key path {path!r} (write names and [index], e.g. regions[0].kp)")
+            parts.append(m.group(1) if m.group(1) else int(m.group(2)))
+            pos = m.end()
     return parts
 
 

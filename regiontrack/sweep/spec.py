@@ -37,7 +37,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
@@ -47,31 +46,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..config import ConfigError, format_validation_error, load_config
 from ..config_source import SourceError, read_yaml
+from ..parametric import parse_key_path
 
 __all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file", "parse_key_path",
            "set_key_path", "get_key_path", "STATE_KEYS"]
 
 #: key paths under these prefixes only change the initial state x0, an input of the compiled rollout
 STATE_KEYS = ("initial_state.eta", "initial_state.v")
-
-_TOKEN = re.compile(r"([A-Za-z_]\w*)|\[(\d+)\]")
-
-
-def parse_key_path(path: str) -> list[str | int]:
-    """``'regions[0].half_widths[1]'`` -> ``['regions', 0, 'half_widths', 1]``."""
-    tokens: list[str | int] = []
-    for part in path.split("."):
-        if not part:
-            raise ValueError(f"{path!r} is not a key path (empty name)")
-        m_pos = 0
-        while m_pos < len(part):
-            m = _TOKEN.match(part, m_pos)
-            if m is None or (m.group(1) and m_pos > 0):
-                raise ValueError(f"{path!r} is not a key path (write names and [index], e.g. regions[0].kp)")
-            tokens.append(m.group(1) if m.group(1) else int(m.group(2)))
-            m_pos = m.end()
-    return tokens
-
 
 def _walk(data, tokens, path):
     node = data
