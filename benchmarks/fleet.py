@@ -39,7 +39,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from regiontrack.codegen import compile_functions  # noqa: E402
+from regiontrack.compiled import compile_functions  # noqa: E402
 from regiontrack.fleet import build_fleet  # noqa: E402
 from regiontrack.simulation import ZeroCopyCall, rk4_step, rollout_function  # noqa: E402
 

@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import regiontrack as rt  # noqa: E402
-from regiontrack.codegen import compile_functions  # noqa: E402
+from regiontrack.compiled import compile_functions  # noqa: E402
 from regiontrack.simulation import Simulator, ZeroCopyCall, rk4_step  # noqa: E402
 
 MARKED = ["controller.Kv", "regions[0].half_widths", "regions[1].half_widths"]

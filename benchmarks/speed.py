@@ -60,7 +60,7 @@ import numpy as np
 import yaml
 
 import regiontrack as rt
-from regiontrack.codegen import compile_functions, find_compiler, generate_source
+from regiontrack.compiled import compile_functions, find_compiler, generate_source
 from regiontrack.experiment import run_experiment
 from regiontrack.simulation import Simulator, rk4_step, rollout_function
 
@@ -71,7 +71,7 @@ from _numpy_closed_loop import NumpyClosedLoop, compare_with_casadi  # noqa: E40
 from _numpy_closed_loop import rk4_step as numpy_rk4_step  # noqa: E402
 
 PY = sys.executable
-FLAGS = ["-O3"]                      # the flags of regiontrack.codegen.compile_functions
+FLAGS = ["-O3"]                      # the flags of regiontrack.compiled.compile_functions
 CONFIGS = {"cube": ROOT / "configs" / "cube.yaml", "paper_cube": ROOT / "configs" / "paper_cube.yaml"}
 LABELS = {"cube": "tuned cube (cube.yaml)", "paper_cube": "paper cube (paper_cube.yaml)"}
 
@@ -576,7 +576,7 @@ CHILD_CACHED_COMPILE = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import regiontrack as rt
-from regiontrack.codegen import compile_functions
+from regiontrack.compiled import compile_functions
 from regiontrack.simulation import Simulator
 t1 = time.perf_counter()
 config, cache = sys.argv[1], sys.argv[2]

@@ -127,7 +127,7 @@ def _x0(system, cfg: dict):
 
 def library_transport() -> dict:
     """Time a worker's two ways to get a library: the shared cache folder vs bytes from the client."""
-    from regiontrack.codegen import file_sha256, load_functions
+    from regiontrack.compiled import file_sha256, load_functions
     from regiontrack.sweep.engine import _received_library, compile_group
 
     sweep = _sweep(1)

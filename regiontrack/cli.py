@@ -169,7 +169,7 @@ def wall_time_line(w: dict) -> str:
 
 
 def _cache(args) -> int:
-    from .codegen import cache_info, prune_cache
+    from .compiled import cache_info, prune_cache
 
     if args.action == "info":
         info = cache_info(args.cache_dir)
@@ -193,7 +193,7 @@ def _stop_like_ctrl_c(signum, frame):
 
 def _environment_message(exc: BaseException) -> str:
     """One line for a build problem of the machine, naming the fix."""
-    from .codegen import CompilationError
+    from .compiled import CompilationError
 
     if isinstance(exc, CompilationError):
         text = exc.stderr or str(exc)
@@ -259,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(args, parser) -> int:
     import errno
 
-    from .codegen import CompilationError, EnvironmentProblem
+    from .compiled import CompilationError, EnvironmentProblem
 
     try:
         if args.command == "cache":

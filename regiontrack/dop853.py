@@ -42,7 +42,7 @@ _STATUS_NAMES = {0: "done", 1: "stiff", 2: "not finite", 3: "pitch", 4: "speed",
 
 
 def c_sources() -> dict[str, str]:
-    """File name -> text of the driver's C sources, for :func:`codegen.compile_functions`."""
+    """File name -> text of the driver's C sources, for :func:`compiled.compile_functions`."""
     folder = resources.files("regiontrack") / "csrc"
     return {name: (folder / name).read_text() for name in C_SOURCES}
 

@@ -843,7 +843,7 @@ def _parse_stack_usage(paths: Sequence[Path]) -> dict[str, int]:
 def _measure(report: ExportReport, system, cfg, out: Path, *, states: int, seed: int, cc: str | None,
              emulate: bool, verify_trajectory: bool, vector_tau, timeout: float,
              cache_dir=None) -> None:
-    from .codegen import find_compiler
+    from .compiled import find_compiler
 
     precision = report.precision
     # -- host build, tau check, symbols, timing

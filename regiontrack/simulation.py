@@ -1,7 +1,7 @@
 """Closed-loop simulation: compiled RK4 rollouts and a stiff CVODES integrator.
 
 The runner is thin: all arithmetic happens in generated, compiled C
-(:mod:`regiontrack.codegen`).  A run is split into chunks of simulated time
+(:mod:`regiontrack.compiled`).  A run is split into chunks of simulated time
 (``simulation.chunk`` seconds); each chunk is one call into C that advances
 the state through all its RK4 steps (a ``fold`` of the step inside a
 ``mapaccum`` over output samples), so Python is touched once per chunk, not
@@ -21,7 +21,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from .codegen import CompiledLibrary, compile_functions
+from .compiled import CompiledLibrary, compile_functions
 from .dop853 import HybridStepper, IntegrationStopped, c_sources, dop853_rhs
 from .kinematics import PITCH_LIMIT
 from .regions import COORDINATES
@@ -194,7 +194,7 @@ class Simulator:
     ----------
     system : System
     cache_dir : path, optional
-        Where compiled libraries are cached (default :func:`codegen.default_cache_dir`).
+        Where compiled libraries are cached (default :func:`compiled.default_cache_dir`).
     progress : bool, optional
         Show a tqdm bar (default: only on a terminal and outside CI).
     stepper_options : dict, optional

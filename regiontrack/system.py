@@ -2,7 +2,7 @@
 
 Data flows one way: config -> model, regions, reference -> control law
 expressions -> named ``casadi.Function`` objects, built once and called (or
-compiled, see :mod:`regiontrack.codegen`) many times.
+compiled, see :mod:`regiontrack.compiled`) many times.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import regiontrack as rt
-from regiontrack.codegen import compile_functions
+from regiontrack.compiled import compile_functions
 from regiontrack.dop853 import Dop853, HybridStepper, c_sources, dop853_rhs, rk4_amplification, rk4_stability
 from regiontrack.simulation import Simulator
 

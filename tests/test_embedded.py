@@ -31,7 +31,7 @@ OBJDUMP = shutil.which("objdump")
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 try:
-    from regiontrack.codegen import find_compiler
+    from regiontrack.compiled import find_compiler
 
     HOST_CC = find_compiler()
 except RuntimeError as exc:  # pragma: no cover - every CI image has gcc

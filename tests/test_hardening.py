@@ -386,9 +386,9 @@ def test_cache_info_and_prune_remove_orphans_and_old_entries(tmp_path, capsys):
     import os
     import time
 
-    from regiontrack.codegen import cache_info, compile_functions
+    from regiontrack.compiled import cache_info, compile_functions
 
-    from test_codegen import make_rk4_step
+    from test_compiled import make_rk4_step
 
     cache = tmp_path / "cache"
     library = compile_functions([make_rk4_step()], "rt_prune", cache_dir=cache)

@@ -17,7 +17,7 @@ import yaml
 from scipy.interpolate import CubicSpline
 
 import regiontrack as rt
-from regiontrack.codegen import generate_source
+from regiontrack.compiled import generate_source
 from regiontrack.config import ConfigError
 from regiontrack.simulation import Simulator
 from regiontrack.waypoints import natural_cubic_spline, waypoint_reference

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import regiontrack as rt
-from regiontrack.codegen import compile_functions
+from regiontrack.compiled import compile_functions
 from regiontrack.metrics import compute_metrics
 from regiontrack.simulation import Simulator, output_function, rk4_step
 
@@ -319,7 +319,7 @@ def test_a_pitch_crossing_90_deg_between_samples_stops_the_run_with_its_time(cac
 
 def test_watching_the_steps_leaves_the_trajectory_bit_identical(cube, cache_dir):
     """The watched rollout's state rows equal a compiled plain fold of the same step, bit for bit."""
-    from regiontrack.codegen import compile_functions
+    from regiontrack.compiled import compile_functions
     from regiontrack.simulation import rollout_function
 
     system, simulator = cube

@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 import regiontrack as rt
-from regiontrack.codegen import generate_source
+from regiontrack.compiled import generate_source
 from regiontrack.config import ConfigError
 from regiontrack.model import VehicleModel
 from regiontrack.simulation import Simulator

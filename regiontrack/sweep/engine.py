@@ -7,7 +7,7 @@ Grouping.  A run's overrides split in two kinds:
 - everything else changes the generated C today (every number is baked in), so runs are
   grouped by a hash of their config without the initial state (and without name,
   description and plots, which do not reach the C); each group is compiled once (the
-  codegen cache is content-hashed, so a group seen before costs no compile at all).
+  compile cache (regiontrack.compiled) is content-hashed, so a group seen before costs no compile at all).
 
 Batching.  For RK4 a group's library holds, besides the functions of
 :class:`~regiontrack.simulation.Simulator`, ``rollout_batch``: ``rollout_chunk`` mapped
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..codegen import CompiledLibrary, compile_functions, default_cache_dir, file_sha256, load_functions
+from ..compiled import CompiledLibrary, compile_functions, default_cache_dir, file_sha256, load_functions
 from .spec import STATE_KEYS, Sweep, SweepRun, set_key_path
 
 __all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "flatten_metrics",

@@ -1,4 +1,4 @@
-"""Tests for regiontrack.codegen: generate, compile, cache and load C code."""
+"""Tests for regiontrack.compiled: generate, compile, cache and load C code."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from regiontrack import codegen
-from regiontrack.codegen import (
+from regiontrack import compiled as compiled_module
+from regiontrack.compiled import (
     CompilationError,
     compile_functions,
     default_cache_dir,
@@ -187,7 +187,7 @@ def test_changing_flags_changes_the_entry(tmp_path):
 def test_checksum_file_describes_current_library(tmp_path):
     library = compile_functions([make_rk4_step()], "rt_sum", cache_dir=tmp_path)
     record = (library.path.parent / "rt_sum.so.sha256").read_text().split()
-    assert record == [codegen.file_sha256(library.path), library.path.name]
+    assert record == [compiled_module.file_sha256(library.path), library.path.name]
     leftovers = [p.name for p in library.path.parent.iterdir()
                  if p.name.startswith(".")]
     assert leftovers == []
@@ -208,7 +208,7 @@ def test_truncated_library_is_rebuilt(tmp_path, caplog):
     data = old_path.read_bytes()
     old_path.write_bytes(data[: len(data) // 2])
 
-    with caplog.at_level(logging.WARNING, logger="regiontrack.codegen"):
+    with caplog.at_level(logging.WARNING, logger="regiontrack.compiled"):
         rebuilt = compile_functions(make_functions(), LIBRARY_NAME,
                                     cache_dir=tmp_path)
 
@@ -238,10 +238,10 @@ def test_garbled_library_is_rebuilt_and_new_code_is_loaded(tmp_path, monkeypatch
     replacement.write_bytes(bytes(garbled))
     os.replace(replacement, old_path)
 
-    real_compile = codegen.compile_shared_library
+    real_compile = compiled_module.compile_shared_library
     def compile_with_cosine(compiler, flags, source, library):
         real_compile(compiler, [*flags, "-Dsin=cos"], source, library)
-    monkeypatch.setattr(codegen, "compile_shared_library", compile_with_cosine)
+    monkeypatch.setattr(compiled_module, "compile_shared_library", compile_with_cosine)
     rebuilt = compile_functions(functions, "rt_garble", cache_dir=tmp_path)
 
     assert not rebuilt.cache_hit
@@ -258,7 +258,7 @@ def test_missing_checksum_is_rebuilt(tmp_path, caplog):
     first = compile_functions(make_functions(), LIBRARY_NAME, cache_dir=tmp_path)
     (first.path.parent / f"{LIBRARY_NAME}.so.sha256").unlink()
 
-    with caplog.at_level(logging.WARNING, logger="regiontrack.codegen"):
+    with caplog.at_level(logging.WARNING, logger="regiontrack.compiled"):
         rebuilt = compile_functions(make_functions(), LIBRARY_NAME,
                                     cache_dir=tmp_path)
 
@@ -274,9 +274,9 @@ def test_unloadable_library_with_matching_checksum_is_rebuilt(tmp_path, caplog):
     release(first)
     junk = first.path.parent / "rt_junk-junk.so"
     junk.write_bytes(b"this is not an ELF file\n" * 100)
-    codegen.write_checksum_record(first.path.parent / "rt_junk.so.sha256", junk)
+    compiled_module.write_checksum_record(first.path.parent / "rt_junk.so.sha256", junk)
 
-    with caplog.at_level(logging.WARNING, logger="regiontrack.codegen"):
+    with caplog.at_level(logging.WARNING, logger="regiontrack.compiled"):
         rebuilt = compile_functions(functions, "rt_junk", cache_dir=tmp_path)
 
     assert not rebuilt.cache_hit
@@ -293,8 +293,8 @@ CHILD_SCRIPT = """
 import json, os, pathlib, sys, time
 import numpy as np
 sys.path[:0] = [{repo!r}, {tests!r}]
-from test_codegen import LIBRARY_NAME, make_functions
-from regiontrack.codegen import compile_functions
+from test_compiled import LIBRARY_NAME, make_functions
+from regiontrack.compiled import compile_functions
 cache_dir, ready, go = sys.argv[1:4]
 functions = make_functions()
 pathlib.Path(ready).touch()

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Generate and compile the simulation library of a config into a folder.
 
-    python codegen/generate_simulation.py configs/cube.yaml --out build/cube
+    python scripts/generate_simulation.py configs/cube.yaml --out build/cube
 
 writes ``<out>/<name>.c`` (the controller, the plant ``dynamics``, the
 closed-loop right-hand side, ``lyapunov``, one RK4 step and the chunked
