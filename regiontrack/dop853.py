@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 from dataclasses import dataclass
 from importlib import resources
 
@@ -109,16 +110,23 @@ class Dop853:
         counts = {k: getattr(self.state, k) for k in ("n_accepted", "n_rejected", "n_rhs", "n_stiff_detections")}
         self.state = _State(t=t, h=0.0, facold=1e-4, **counts)
 
-    def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, max_steps: int | None = None):
-        """Integrate from ``state.t`` over ``grid``; returns (rows written, x at state.t, status)."""
+    def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, max_steps: int | None = None,
+            stop_when_stiff: bool | None = None):
+        """Integrate from ``state.t`` over ``grid``; returns (rows written, x at state.t, status).
+
+        ``max_steps`` and ``stop_when_stiff`` override the constructor's for this call."""
         x = np.ascontiguousarray(x, dtype=float).copy()
         grid = np.ascontiguousarray(grid, dtype=float)
         out = np.zeros((len(grid), self.nx))
         config = self.config
-        if max_steps is not None:
+        if max_steps is not None or stop_when_stiff is not None:
             config = _Config.from_buffer_copy(self.config)
-            config.max_steps = max_steps
-        p_ptr = None if p is None else np.ascontiguousarray(p, dtype=float).ctypes.data_as(_DOUBLE_P)
+            if max_steps is not None:
+                config.max_steps = max_steps
+            if stop_when_stiff is not None:
+                config.stop_when_stiff = int(stop_when_stiff)
+        p = None if p is None else np.ascontiguousarray(p, dtype=float)    # held until the call returns
+        p_ptr = None if p is None else p.ctypes.data_as(_DOUBLE_P)
         status = self._run(ctypes.byref(config), ctypes.byref(self.state), x.ctypes.data_as(_DOUBLE_P), p_ptr,
                            grid.ctypes.data_as(_DOUBLE_P), len(grid), out.ctypes.data_as(_DOUBLE_P))
         return out[:self.state.n_out], x, status
@@ -144,15 +152,23 @@ class HybridStepper:
 
     ``stepper(xt) -> rows`` has the interface of the other steppers of
     :class:`regiontrack.simulation.Simulator`: ``xt = [x; t]`` at a sample, ``rows`` the next
-    ``samples_per_chunk`` samples of [x; t].  ``layout`` (``speed_states``, ``pitch_index``) goes
-    to :class:`Dop853` for states that are not regiontrack's [eta; v; theta_hat].  ``bdf_tolerance``
+    ``samples_per_chunk`` samples of [x; t].  ``p``: the runtime parameters of a parametric system
+    (both methods get them).  ``layout`` (``speed_states``, ``pitch_index``) goes to
+    :class:`Dop853` for states that are not regiontrack's [eta; v; theta_hat].  ``bdf_tolerance``
     (rtol, atol) of the BDF part, if not the config's (a reference run: DOP853 at 1e-14, BDF at 1e-12).
+
+    With ``auto`` one method's failure does not end the run while the other can go on: when
+    DOP853's step collapses (t + h rounds to t, e.g. at a jump of the right side under a tight
+    tolerance) BDF takes over from there; when CVODES fails inside an output interval, DOP853
+    (stiffness test off) integrates that interval and BDF goes on after it.  Each handover is a
+    switch with its reason; only when both fail on the same stretch does the run stop ("failed").
     """
 
     def __init__(self, library, sim, nx: int, samples_per_chunk: int, names: list[str], p=None,
                  n_samples: int | None = None, bdf_tolerance: tuple[float, float] | None = None,
                  bdf_options: dict | None = None, **layout):
-        self.sim, self.nx, self.names, self.p = sim, nx, names, p
+        self.sim, self.nx, self.names = sim, nx, names
+        self.p = None if p is None or np.size(p) == 0 else np.ascontiguousarray(p, dtype=float).ravel()
         self.bdf_options = {"linear_solver": "csparse", "newton_scheme": "direct", **(bdf_options or {})}
         self.bdf_rtol, self.bdf_atol = bdf_tolerance or (sim.rtol, sim.atol)
         self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
@@ -166,6 +182,8 @@ class HybridStepper:
         self.bdf_rhs = 0
         self.bdf_jacobians = 0
         self.probes = 0
+        self.rescues = 0                        # output intervals DOP853 integrated for a failed CVODES
+        self.retries: list[dict] = []           # BDF calls over a chunk that failed and were redone by interval
         self._dae = library["cvodes_rhs"] if self.switching else None
 
     # -- one chunk
@@ -208,11 +226,19 @@ class HybridStepper:
                 f"stiffness gone: {self.dop.state.n_accepted - before} DOP853 steps without a stiff verdict "
                 f"(last h |lambda| = {self.dop.state.h_lambda:.3g})")))
             self.method = "dop853"
+        elif status == 5 and self.switching:                    # DOP853's step collapsed: BDF goes on from t
+            if not probe:                                       # (a probe that collapses: stay with BDF)
+                self.switches.append(Switch(t, "bdf", self._collapse_reason(t)))
+            self.method = "bdf"
         elif status != 0:
             self._stop(rows, status, t, x)
         return x, done
 
-    def _stop(self, rows, status, t, x):
+    def _collapse_reason(self, t: float) -> str:
+        return (f"DOP853's step collapsed at t = {t:.9g} s (h = {self.dop.state.h:.3g} s, t + h rounds to t "
+                f"under rtol/atol {self.sim.rtol:g}/{self.sim.atol:g})")
+
+    def _stop(self, rows, status, t, x, also: str = ""):
         names = self.names
         i, value = int(self.dop.state.bad_index), float(self.dop.state.bad_value)
         kept = np.vstack(rows) if rows else np.zeros((0, self.nx + 1))
@@ -224,33 +250,73 @@ class HybridStepper:
         elif status == 4:
             reason = f"{names[i]} = {value:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
         else:
+            # auto has tried both methods here already: only the tolerance is left to change
+            other = "" if self.switching else " or integrator: auto (CVODES BDF where DOP853 cannot go on)"
             raise IntegrationStopped(kept, "failed", (
-                f"the dop853 integrator stopped at t = {t:.6g} s: {_STATUS_NAMES.get(status, status)} "
-                f"(step size {self.dop.state.h:.3g} s). Try looser simulation.rtol/atol (now "
-                f"{self.sim.rtol:g}/{self.sim.atol:g}) or integrator: auto"))
+                f"the {self.sim.integrator} integrator stopped at t = {t:.6g} s: {also}DOP853 "
+                f"{_STATUS_NAMES.get(status, status)} (step size {self.dop.state.h:.3g} s). Try looser "
+                f"simulation.rtol/atol (now {self.sim.rtol:g}/{self.sim.atol:g}){other}"))
         raise IntegrationStopped(kept, "diverged", (
             f"simulation diverged at t = {t:.6g} s (checked at every DOP853 step): {reason}. "
             f"Try tighter simulation.rtol/atol (now {self.sim.rtol:g}/{self.sim.atol:g})"))
 
-    def _bdf(self, x, grid, rows, done):
-        t_start = self.dop.state.t
-        rest = grid[done:]
+    def _cvodes(self, x, t_start: float, times: np.ndarray) -> np.ndarray:
+        """CVODES BDF from (t_start, x) onto ``times``: one row of x per time (RuntimeError if it fails)."""
         integrator = ca.integrator(
-            "bdf", "cvodes", self._dae, 0.0, rest - t_start,
+            "bdf", "cvodes", self._dae, 0.0, times - t_start,
             {"abstol": self.bdf_atol, "reltol": self.bdf_rtol, "max_num_steps": self.sim.max_num_steps,
              **self.bdf_options})
         old = np.seterr(all="ignore")
         try:
-            xf = np.array(integrator(x0=x, p=t_start)["xf"]).T
+            xf = np.array(integrator(x0=x, p=t_start if self.p is None else np.r_[t_start, self.p])["xf"]).T
         finally:
             np.seterr(**old)
-        stats = integrator.stats()
-        self.bdf_steps += int(stats.get("nsteps", 0))
-        self.bdf_rhs += int(stats.get("nfevals", 0))
-        self.bdf_jacobians += int(stats.get("nlinsetups", 0))
+            try:
+                stats = integrator.stats()
+            except RuntimeError:                                # no stats of a call that failed early
+                stats = {}
+            self.bdf_steps += int(stats.get("nsteps", 0))
+            self.bdf_rhs += int(stats.get("nfevals", 0))
+            self.bdf_jacobians += int(stats.get("nlinsetups", 0))
+        return xf
+
+    def _bdf(self, x, grid, rows, done):
+        t_start = self.dop.state.t
+        rest = grid[done:]
+        try:
+            xf = self._cvodes(x, t_start, rest)
+        except RuntimeError as exc:                            # again by interval, from t_start
+            self.retries.append({"t_s": t_start, "until_s": float(rest[-1]), "failure": _cvodes_failure(exc)})
+            return self._bdf_by_interval(x, grid, rows, done)
         rows.append(np.column_stack([xf, rest]))
         self.dop.state.t = float(rest[-1])
         return xf[-1].copy(), len(grid)
+
+    def _bdf_by_interval(self, x, grid, rows, done):
+        """CVODES failed somewhere in grid[done:]: again one output interval at a time, up to the one
+        it fails in, which DOP853 integrates with its stiffness test off (then BDF goes on)."""
+        t = self.dop.state.t
+        while done < len(grid):
+            try:
+                xf = self._cvodes(x, t, grid[done:done + 1])
+            except RuntimeError as exc:
+                failure = _cvodes_failure(exc)
+                self.switches.append(Switch(t, "dop853", (
+                    f"CVODES BDF failed between t = {t:.9g} s and {grid[done]:.9g} s ({failure}); DOP853 "
+                    "integrates that interval")))
+                self.rescues += 1
+                self.dop.restart(t)
+                written, x_end, status = self.dop.run(x, grid[done:done + 1], self.p, stop_when_stiff=False)
+                if status != 0:
+                    self._stop(rows, status, self.dop.state.t, x_end,
+                               also=f"CVODES BDF failed from t = {t:.9g} s ({failure}), then ")
+                rows.append(np.column_stack([written, grid[done:done + 1]]))
+                self.switches.append(Switch(float(grid[done]), "bdf", "past the interval where CVODES BDF failed"))
+                return x_end, done + 1
+            rows.append(np.column_stack([xf, grid[done:done + 1]]))
+            x, t, done = xf[-1].copy(), float(grid[done]), done + 1
+            self.dop.state.t = t
+        return x, done
 
     # -- the record for metrics.json
     def report(self) -> dict:
@@ -263,8 +329,17 @@ class HybridStepper:
         }
         if self.switching:
             report["bdf"] = {"steps": self.bdf_steps, "rhs_evaluations": self.bdf_rhs,
-                             "jacobian_setups": self.bdf_jacobians, "stiffness_probes": self.probes}
+                             "jacobian_setups": self.bdf_jacobians, "stiffness_probes": self.probes,
+                             "retried_by_interval": self.retries, "intervals_rescued_by_dop853": self.rescues}
         return report
+
+
+def _cvodes_failure(exc: RuntimeError) -> str:
+    """The CVODES flag of a failed call (e.g. 'CV_TOO_MUCH_WORK'), else the error's last line."""
+    text = str(exc)
+    flags = re.findall(r"CV_[A-Z_]+", text)
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    return flags[-1] if flags else (lines[-1][:200] if lines else type(exc).__name__)
 
 
 # ----------------------------------------------------------------------------- RK4 stability at t = 0
@@ -298,7 +373,9 @@ def rk4_stability(closed_loop: ca.Function, x0: np.ndarray, step: float, p=None)
     """
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", closed_loop.sparsity_in(1))
-    args = [t, x] + ([p] if closed_loop.n_in() > 2 else [])
+    if closed_loop.n_in() > 2 and p is None:
+        raise ValueError("closed_loop takes runtime parameters: pass p (e.g. system.parameter_vector())")
+    args = [t, x] + ([ca.DM(np.asarray(p, dtype=float).ravel())] if closed_loop.n_in() > 2 else [])
     jac = ca.Function("rk4_check_jacobian", [t, x], [ca.jacobian(closed_loop(*args), x)])
     with np.errstate(all="ignore"):
         a = np.array(jac(0.0, x0))
@@ -312,12 +389,14 @@ def rk4_stability(closed_loop: ca.Function, x0: np.ndarray, step: float, p=None)
     return Rk4Stability(unstable, complex(lam[worst]), float(amp[worst]), float(exact[worst]), step)
 
 
-def choose_integrator(config, closed_loop: ca.Function, x0: np.ndarray):
-    """(config to run, note or None): an RK4 config certain to diverge runs with ``auto`` instead."""
+def choose_integrator(config, closed_loop: ca.Function, x0: np.ndarray, p=None):
+    """(config to run, note or None): an RK4 config certain to diverge runs with ``auto`` instead.
+
+    ``p``: the runtime parameters of a parametric system (its closed_loop takes them)."""
     sim = config.simulation
     if sim.integrator != "rk4":
         return config, None
-    check = rk4_stability(closed_loop, x0, sim.step)
+    check = rk4_stability(closed_loop, x0, sim.step, p)
     if not check.unstable:
         return config, None
     note = (f"simulation.integrator: rk4 is certain to diverge here ({check.describe()}); "

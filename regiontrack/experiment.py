@@ -129,7 +129,8 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
 
         return run_fleet_experiment(config, out_dir, plots=plots, pdf=pdf, cache_dir=cache_dir, progress=progress)
     system = build(config)
-    config, integrator_note = choose_integrator(config, system.closed_loop, system.x0)
+    p = system.parameter_vector() if getattr(system, "n_p", 0) else None
+    config, integrator_note = choose_integrator(config, system.closed_loop, system.x0_for(p), p)
     if integrator_note is not None:
         system = build(config)
     out_dir = Path(out_dir)

@@ -367,10 +367,6 @@ def _structural_conflicts(cfg, marked: set[str]) -> list[tuple[str, str]]:
     if cfg.plant.current is not None and any(p.startswith("vehicle.parameters") for p in marked):
         problems.append(("parameters", "with plant.current the rigid-body mass is split at build time: "
                                        "vehicle parameters cannot be runtime parameters with it"))
-    if marked and cfg.simulation.integrator in ("dop853", "auto"):
-        problems.append(("simulation.integrator", f"integrator {cfg.simulation.integrator} (the compiled DOP853 "
-                                                  "driver) does not take runtime parameters yet: use rk4 or cvodes "
-                                                  "with 'parameters'"))
     return problems
 
 

@@ -395,6 +395,7 @@ class Simulator:
         else:
             names = state_names(self.system)
         return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk, names,
+                             p=self.p if _n_p(self.system) else None,
                              n_samples=int(round(self.sim.duration / self.sim.output_step)), **options)
 
     def _diagnose(self, t_fail: float, last_xt: np.ndarray, reason: str) -> str:

@@ -108,9 +108,8 @@ CONFIG_CASES = {
 # in [0.7, 1.3]); every test over CONFIG_CASES runs on these too.
 _PAPER_CUBE = rt.load_config(CONFIGS / "paper_cube.yaml").model_dump()
 CONFIG_CASES.update({
-    # (cvodes: the compiled DOP853 driver of integrator auto takes no runtime parameters yet)
-    "paper_cube_p": dict(_PAPER_CUBE, simulation=dict(_PAPER_CUBE["simulation"], integrator="cvodes"),
-                         parameters=["controller.Kv", "controller.alpha", "adaptation.gain", "regions[0]"]),
+    "paper_cube_p": dict(_PAPER_CUBE, parameters=["controller.Kv", "controller.alpha", "adaptation.gain",
+                                                  "regions[0]"]),
     "subset_adapted_p": dict(CONFIG_CASES["subset_adapted"],
                              parameters=["vehicle.parameters", "adaptation.initial_estimate", "controller.Kv",
                                          "regions[0].radius", "regions[1].kp", "reference.eta_o[1]",

@@ -44,7 +44,7 @@ typedef struct {
     double **res;
     rt_int *iw;
     double *w;
-    const double *p;
+    const double *p;          /* NULL: zeros (CasADi's convention for a missing input) */
     int with_p;
     long long *n_rhs;
 } rhs_call;
@@ -140,7 +140,7 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
     double *scratch = y_stage + n;
     double *F = scratch + n;                  /* 7 dense-output vectors */
     rhs_call f = {arg, res, iw, mem + (size_t)(DOP853_STAGES_EXTENDED + 3 + 7) * n, p,
-                  RHS_N_IN() > 2 && p != NULL, &s->n_rhs};
+                  RHS_N_IN() > 2, &s->n_rhs};
 
     const double t_end = grid[n_grid - 1];
     const double h_max = c->h_max > 0 ? c->h_max : fabs(t_end - s->t);
