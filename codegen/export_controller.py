@@ -5,8 +5,8 @@
                                         [--target host|cortex-m4f] [--no-measure] [--verify]
 
 The same as ``regiontrack codegen``: a thin entry point over
-:func:`regiontrack.embedded.main` (options) and
-:func:`regiontrack.embedded.export_controller` (the work).  See codegen/README.md.
+:func:`regiontrack.export.main` (options) and
+:func:`regiontrack.export.export_controller` (the work).  See codegen/README.md.
 Exit status: 0 on success, 1 if a build or check failed, 2 for bad arguments or an invalid config.
 """
 
@@ -15,8 +15,8 @@ from __future__ import annotations
 import sys
 from typing import Sequence
 
-from regiontrack.embedded import build_parser, export_controller  # noqa: F401  (re-exported for callers)
-from regiontrack.embedded import main as _main
+from regiontrack.export import build_parser, export_controller  # noqa: F401  (re-exported for callers)
+from regiontrack.export import main as _main
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -102,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     cache.add_argument("--all", action="store_true", help="prune: remove every entry")
 
     gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
-    from .embedded import build_parser as embedded_options
+    from .export import build_parser as embedded_options
 
     embedded_options(gen)
 
@@ -117,7 +117,7 @@ def _parser() -> argparse.ArgumentParser:
                     "SMC and super-twisting SMC in currents of 0-0.3 m/s; writes energy.md, energy.csv, "
                     "energy_summary.json and figures."))
     pil = sub.add_parser("pil", help="processor-in-the-loop: the exported controller on the emulated Cortex-M4F")
-    from .pil import build_parser as pil_options
+    from .export.pil import build_parser as pil_options
     pil_options(pil)
     return parser
 
@@ -326,11 +326,11 @@ def _dispatch(args, parser) -> int:
         if args.command == "plot":
             return _plot(args)
         if args.command == "codegen":
-            from .embedded import run_args
+            from .export import run_args
 
             return run_args(args)
         if args.command == "pil":
-            from .pil import run_args as run_pil_args
+            from .export.pil import run_args as run_pil_args
 
             return run_pil_args(args)
     except ConfigError as exc:

@@ -1,6 +1,6 @@
 """Generate C code from CasADi functions, compile it and cache the result: the compiled runtime.
 
-Not to be confused with ``regiontrack codegen``, the firmware export (:mod:`regiontrack.embedded`).
+Not to be confused with ``regiontrack codegen``, the firmware export (:mod:`regiontrack.export`).
 
 The entry point is :func:`compile_functions`.  It turns a set of
 :class:`casadi.Function` objects into one C file, compiles that file into a

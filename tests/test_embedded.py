@@ -1,4 +1,4 @@
-"""Tests of regiontrack.embedded: the self-contained C export of the controller.
+"""Tests of regiontrack.export: the self-contained C export of the controller.
 
 One double and one float export are built once per module (host, and
 Cortex-M4F/QEMU when the tools are installed) and shared by the tests.
@@ -9,6 +9,7 @@ libnewlib-arm-none-eabi, qemu-system-arm).
 
 from __future__ import annotations
 
+import json
 import pathlib
 import platform
 import re
@@ -20,7 +21,7 @@ import numpy as np
 import pytest
 
 import regiontrack as rt
-from regiontrack import embedded as em
+from regiontrack import export as em
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 ARM_GCC = shutil.which("arm-none-eabi-gcc")
@@ -219,7 +220,7 @@ def test_double_tau_matches_casadi_at_100_random_states(exports, system, random_
 
 def test_float_tau_matches_casadi_within_documented_tolerance(exports, system, random_inputs):
     out = exports["float"].out_dir
-    states = em._round_states(random_inputs, "float")   # the float controller sees float inputs
+    states = em.round_states(random_inputs, "float")   # the float controller sees float inputs
     result = em.run_eval(out, states, system.n_theta)
     reference = em.reference_outputs(system, states)
     assert np.all(result["status"] == 0)
@@ -551,13 +552,106 @@ def test_export_controller_validates_choices(tmp_path):
         em.export_controller(REPO / "configs/paper_cube.yaml", tmp_path, target="avr", measure=False)
 
 
-def test_a_config_with_current_and_thrusters_exports_its_controller(workspace):
+@pytest.fixture(scope="module")
+def ocean_export(workspace):
+    """configs/cube_ocean.yaml (current and thrusters), measured on the host only."""
+    return em.export_controller(REPO / "configs" / "cube_ocean.yaml", workspace / "ocean", precision="double",
+                                measure=True, emulate=False)
+
+
+def test_a_config_with_current_and_thrusters_exports_its_controller(workspace, ocean_export):
     """The plant extensions are not exported (the note says so); the controller and example still build."""
     cfg = rt.load_config(REPO / "configs" / "cube_ocean.yaml")
     system = rt.build(cfg)
     assert system.nx > 12 + system.n_theta      # thruster lag states
-    report = em.export_controller(cfg, workspace / "ocean", precision="double", measure=True, emulate=False)
+    report = ocean_export
     assert report.host_build and report.tau_check["max_rel"] < 1e-12
     assert any("not exported" in m for m in report.messages)
     with pytest.raises(em.EmbeddedExportError, match="--verify"):
         em.export_controller(cfg, workspace / "ocean2", measure=True, emulate=False, verify_trajectory=True)
+
+
+# ----------------------------------------------------------------------------- README numbers = export.json
+#: The template's own fixed text that holds numbers (equation numbers, the bench and m4 programs' loop
+#: counts, worked examples); every other number in an exported README must be a value of its export.json.
+README_STATIC_PHRASES = (
+    "eqs. (8)-(18)", "ICARCV 2010", "(eq. 1)", "eq. (17)", "eq. (18)", "eq. (10)", "eq. (13)", "`RT_OK` (0)",
+    "+-90 deg", "2^-23 t (about 8 us at t = 65 s, 0.5 ms at 1 h, 8 ms at 18 h)", "101 batches of 2000 calls",
+    "over 100 calls", "x 4 B", "(0-2)", "(3-5)", "QEMU 7.2", "~15 float ulps", "| 1 |", "| 6 |",
+    "x += h/6 (k1 + 2 k2 + 2 k3 + k4)", "exit status 2", "C99", " x 8 B", " x 4 B",
+)
+NUMBER = re.compile(r"(?<![\w.^/-])-?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?!\w)(?!\.\d)")
+
+
+def _readme_numbers(readme: str) -> list[str]:
+    """Number tokens of a README outside code (fenced blocks and `spans`) and the static phrases."""
+    text = re.sub(r"```.*?```", " ", readme, flags=re.S)
+    text = re.sub(r"`[^`]*`", " ", text)
+    for phrase in README_STATIC_PHRASES:
+        text = text.replace(phrase, " ")
+    return sorted(set(m.group(0) for m in NUMBER.finditer(text)))
+
+
+def _export_json_numbers(data) -> set[str]:
+    """Every number of export.json (and inside its strings) as the README may print it, plus the two
+    values the README derives: the work memory in bytes and the number of adapted parameters."""
+    found: set[str] = set()
+
+    def walk(value):
+        if isinstance(value, dict):
+            for v in value.values():
+                walk(v)
+        elif isinstance(value, list):
+            for v in value:
+                walk(v)
+        elif isinstance(value, str):
+            found.update(m.group(0) for m in NUMBER.finditer(value))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            found.update({f"{value:.2g}", f"{value:.3g}", f"{value:.6g}", f"{value:g}", f"{value:.0f}", repr(value)})
+
+    walk(data)
+    work = data["work"]["rt_controller_gen"]
+    real_bytes = 4 if data["precision"] == "float" else 8
+    found.add(str(max(1, work["sz_w"]) * real_bytes + max(1, work["sz_iw"]) * 4))
+    found.add(str(len(data["parameter_names"])))
+    return found
+
+
+def _unexplained_numbers(readme: str, data) -> list[str]:
+    allowed = _export_json_numbers(data)
+    return [n for n in _readme_numbers(readme) if n not in allowed]
+
+
+def test_exported_readme_states_only_numbers_of_its_export_json(exports, ocean_export, tmp_path):
+    """The class of the stale "configs/cube.yaml: 5e-7 m over 65 s" in every README: the README is a
+    function of export.json alone, and each number in it is one of export.json's, for four exports of
+    three configs (cube measured in double and float with QEMU, cube_ocean measured on the host,
+    paper_pipe not measured)."""
+    unmeasured = em.export_controller(REPO / "configs" / "paper_pipe.yaml", tmp_path / "pipe", measure=False)
+    reports = [*exports.values(), ocean_export, unmeasured]
+    assert len({r.config_name for r in reports}) == 3
+    for report in reports:
+        readme = (report.out_dir / "README.md").read_text()
+        data = json.loads((report.out_dir / "export.json").read_text())
+        assert readme == em.render_readme(data), report.out_dir
+        assert len(_readme_numbers(readme)) > 15, report.out_dir          # the scan does see the numbers
+        assert _unexplained_numbers(readme, data) == [], (report.config_name, report.precision)
+        for row in data["about"]["parameters"]:
+            assert f"| {row['index']} | `{row['macro']}` | `{row['name']}` |" in readme
+        assert data["about"]["duration"] == rt.load_config(REPO / "configs" / (
+            "paper_pipe.yaml" if report is unmeasured else "cube_ocean.yaml" if report is ocean_export
+            else "cube.yaml")).simulation.duration
+    # the check fails on the sentence it was written for, and on a number that changed after the export
+    data = json.loads((exports["float"].out_dir / "export.json").read_text())
+    stale = em.render_readme(data) + "\n(configs/cube.yaml: 5e-7 m over 65 s; `make run-plain`: 1.5e-4 m)\n"
+    assert set(_unexplained_numbers(stale, data)) == {"5e-7", "1.5e-4"}
+    changed = dict(data, host_ns_per_call=data["host_ns_per_call"] + 37.0)
+    assert _unexplained_numbers(em.render_readme(changed), data)
+
+
+def test_readme_template_is_strict():
+    """A name missing from export.json is an error, not an empty string in the README."""
+    import jinja2
+
+    with pytest.raises(jinja2.UndefinedError):
+        em.render_readme({"precision": "double", "config_name": "x"})

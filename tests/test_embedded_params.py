@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import regiontrack as rt
-from regiontrack.embedded import export_controller, read_csv
+from regiontrack.export import export_controller, read_csv
 from regiontrack.simulation import Simulator
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -142,7 +142,7 @@ def test_example_changes_a_region_and_a_waypoint_mid_run(export, cache_dir):
                     reason="needs qemu-system-arm and arm-none-eabi-gcc (make embedded-tools)")
 def test_processor_in_the_loop_one_second(tmp_path):
     """1 s of configs/cube.yaml with the controller on the emulated Cortex-M4F (float, 200 Hz)."""
-    from regiontrack.pil import run_pil
+    from regiontrack.export.pil import run_pil
 
     report = run_pil(Path(__file__).resolve().parents[1] / "configs/cube.yaml", duration=1.0, step=0.005,
                      precision="float", out_dir=tmp_path / "pil")

@@ -320,7 +320,7 @@ def test_stsmc_state_is_last_and_recorded():
 
 
 def test_stsmc_is_refused_by_the_firmware_export(tmp_path):
-    from regiontrack.embedded import export_controller
+    from regiontrack.export import export_controller
 
     with pytest.raises(ConfigError, match="internal controller states"):
         export_controller(configured("cube", controller=STSMC), tmp_path / "out", measure=False)

@@ -110,7 +110,7 @@ def test_a_hyphenated_name_runs(tmp_path, capsys):
 
 def test_strings_entering_generated_c_are_escaped_and_compile(tmp_path):
     """A `*/` in a string must not close the comment it is written into; compiled, not pattern-matched."""
-    from regiontrack.embedded import c_comment, c_string
+    from regiontrack.export import c_comment, c_string
 
     hostile = 'x */ int injected = 1; /* "q" \\ \u00e9\n??='
     source = (f"/* {c_comment(hostile)} */\n"

@@ -311,7 +311,7 @@ def test_odin_is_the_general_structure_with_no_offsets_bit_for_bit():
 
 def test_embedded_export_documents_the_preset_parameters(tmp_path):
     """The export's parameter macros carry the preset's units and meanings (no build here)."""
-    from regiontrack.embedded import export_controller
+    from regiontrack.export import export_controller
 
     export_controller(bluerov2(), tmp_path / "exp", precision="float", measure=False)
     header = (tmp_path / "exp" / "src" / "regiontrack_controller.h").read_text()

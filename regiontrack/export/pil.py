@@ -1,6 +1,6 @@
 """Processor-in-the-loop: ``regiontrack pil CONFIG``.
 
-The exported controller (:mod:`regiontrack.embedded`) runs on QEMU's emulated Cortex-M4F
+The exported controller (:mod:`regiontrack.export`) runs on QEMU's emulated Cortex-M4F
 (mps2-an386) at every control step; the plant runs on the host.  Each step the host sends
 (t, dt, eta, v) over a semihosting file (a named pipe), the firmware (``m4/pil_main.c``) calls
 ``rt_controller_step`` once - tau, then theta_hat += dt theta_hat_dot - and answers with tau,
@@ -98,12 +98,14 @@ def run_pil(config, duration: float = 1.0, step: float | None = None, precision:
 
     ``step`` is the control period (default ``simulation.step``); ``out_dir`` keeps the export
     (default: a temporary folder).  Needs arm-none-eabi-gcc and qemu-system-arm (``make
-    embedded-tools``); raises :class:`regiontrack.embedded.EmbeddedExportError` otherwise.
+    embedded-tools``); raises :class:`regiontrack.export.EmbeddedExportError` otherwise.
     """
-    from .config import load_config
-    from .embedded import (MPS2_AN386_INSTRUCTIONS_PER_TICK, PLANT_RK4, EmbeddedExportError, _make,
-                           export_controller, export_functions)
-    from .system import build
+    from ..config import load_config
+    from ..system import build
+    from .errors import EmbeddedExportError
+    from .exporter import export_controller
+    from .functions import PLANT_RK4, export_functions
+    from .measure import MPS2_AN386_INSTRUCTIONS_PER_TICK, make
 
     for tool in ("arm-none-eabi-gcc", "qemu-system-arm"):
         if shutil.which(tool) is None:
@@ -122,7 +124,7 @@ def run_pil(config, duration: float = 1.0, step: float | None = None, precision:
     out = Path(out_dir) if keep else Path(tempfile.mkdtemp(prefix="regiontrack_pil_"))
     try:
         export_controller(cfg, out, precision=precision, measure=False)
-        _make(out, ["build/m4/pil.elf"], timeout)
+        make(out, ["build/m4/pil.elf"], timeout)
         run_dir = out / "build/m4"
         for name in ("pil_in", "pil_out"):
             path = run_dir / name
@@ -207,8 +209,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 
 def run_args(args: argparse.Namespace) -> int:
-    from .config import ConfigError
-    from .embedded import EmbeddedExportError
+    from ..config import ConfigError
+    from .errors import EmbeddedExportError
 
     try:
         report = run_pil(args.config, duration=args.duration, step=args.step, precision=args.precision,

@@ -49,7 +49,7 @@ def _group(path: str) -> tuple[str, tuple[int, ...]]:
 
 def param_fields(layout) -> list[ParamField]:
     """The fields of rt_params_t, in p order (numbers of one list, or one matrix, per field)."""
-    from .parametric import _c_name, _unit
+    from ..parametric import _c_name, _unit
 
     fields: list[ParamField] = []
     defaults = layout.defaults()

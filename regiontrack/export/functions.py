@@ -1,0 +1,54 @@
+"""The CasADi functions the firmware export generates as C, built from a :class:`~regiontrack.system.System`."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+__all__ = ["CONTROLLER", "PLANT", "PLANT_RK4", "export_functions"]
+
+#: Names of the generated C functions (and files) in the export.
+CONTROLLER = "rt_controller_gen"
+PLANT = "rt_plant_gen"
+PLANT_RK4 = "rt_plant_rk4_gen"
+
+
+def export_functions(system) -> dict[str, ca.Function]:
+    """The three exported CasADi functions of a built :class:`~regiontrack.system.System`.
+
+    - ``rt_controller_gen``: (t, eta, v, theta_hat) -> (tau, theta_hat_dot, dxi, s), eqs. (8)-(18)
+    - ``rt_plant_gen``: (eta, v, tau, theta) -> (eta_dot, v_dot), the plant of eqs. (1)-(2) with the
+      adapted parameters as input
+    - ``rt_plant_rk4_gen``: (eta, v, tau, theta, h) -> (eta_next, v_next), one RK4 step of the
+      plant with tau held over the step
+
+    With runtime parameters the controller takes p last, (t, eta, v, theta_hat, p) (see
+    :mod:`regiontrack.export.params`); the SIL plant is the plant at the config's values.
+    """
+    n = system.n_theta
+    t = ca.SX.sym("t")
+    eta, v = ca.SX.sym("eta", 6), ca.SX.sym("v", 6)
+    theta_hat = ca.SX.sym("theta_hat", n)
+    p = {"p": ca.SX.sym("p", system.n_p)} if system.is_parametric else {}
+    c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **p)
+    controller = ca.Function(CONTROLLER, [t, eta, v, theta_hat, *p.values()],
+                             [c["tau"], c["theta_hat_dot"], c["dxi"], c["s"]],
+                             ["t", "eta", "v", "theta_hat", *p], ["tau", "theta_hat_dot", "dxi", "s"])
+    system = system.bind()
+
+    tau, theta, h = ca.SX.sym("tau", 6), ca.SX.sym("theta", n), ca.SX.sym("h")
+
+    def f(e, w):
+        out = system.dynamics(eta=e, v=w, tau=tau, theta=theta)
+        return out["eta_dot"], out["v_dot"]
+
+    plant = ca.Function(PLANT, [eta, v, tau, theta], list(f(eta, v)),
+                        ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
+    k1 = f(eta, v)
+    k2 = f(eta + h / 2 * k1[0], v + h / 2 * k1[1])
+    k3 = f(eta + h / 2 * k2[0], v + h / 2 * k2[1])
+    k4 = f(eta + h * k3[0], v + h * k3[1])
+    eta_next = eta + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+    v_next = v + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    plant_rk4 = ca.Function(PLANT_RK4, [eta, v, tau, theta, h], [eta_next, v_next],
+                            ["eta", "v", "tau", "theta", "h"], ["eta_next", "v_next"])
+    return {CONTROLLER: controller, PLANT: plant, PLANT_RK4: plant_rk4}
