@@ -272,7 +272,7 @@ def _dispatch(args, parser) -> int:
 
                 return validate(args.config)
             config = load_config(args.config)
-            from .diagnosis import plausibility_warnings
+            from .diagnosis import plausibility_warnings, run_size_warnings
             from .system import build
 
             system = build(config)  # the checks that need the expressions (linearity, region interior)
@@ -281,9 +281,11 @@ def _dispatch(args, parser) -> int:
             if config.fleet is not None:
                 from .fleet import build_fleet, packing_warnings
 
-                build_fleet(config)
+                system = build_fleet(config)
                 for warning in packing_warnings(config):
                     print(f"warning: {warning}", file=sys.stderr)
+            for warning in run_size_warnings(config, system):
+                print(f"warning: {args.config}: {warning}", file=sys.stderr)
             print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
                   f"integrator {config.simulation.integrator})")
             return 0
@@ -296,7 +298,8 @@ def _dispatch(args, parser) -> int:
             out = Path(args.out) if args.out else Path("results") / config.name
             result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
                                     cache_dir=args.cache_dir, progress=False if args.quiet else None,
-                                    fast_build=args.fast_build, compress=args.compress, overrides=overrides)
+                                    fast_build=args.fast_build, compress=args.compress, overrides=overrides,
+                                    warn=lambda text: print(f"warning: {args.config}: {text}", file=sys.stderr))
             if result.integrator_note:
                 print(f"note: {result.integrator_note}", file=sys.stderr)
             if args.animate and len(result.results.t) > 1:

@@ -789,6 +789,18 @@ class PlantConfig(_Strict):
     thrusters: ThrusterConfig | None = None
 
 
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+
+
+def check_safe_name(value: str) -> str:
+    """A name that enters file paths, C identifiers and C comments: 1-64 ASCII letters, digits, '_', '-'."""
+    if not re.fullmatch(NAME_PATTERN, value):
+        raise ValueError(f"{value[:80]!r} is not a safe name: use 1-64 ASCII letters, digits, '_' or '-', "
+                         "starting with a letter or digit (it names the output folder results/<name> and "
+                         "the compiled library)")
+    return value
+
+
 class FleetVehicleConfig(_Strict):
     """One vehicle of ``fleet.vehicles``: its own start and parameter values (docs/fleet.md)."""
 
@@ -803,6 +815,11 @@ class FleetVehicleConfig(_Strict):
     @classmethod
     def _eta(cls, value):
         return value if value is None else InitialStateConfig._eta(value)
+
+    @field_validator("name")
+    @classmethod
+    def _safe_name(cls, value):
+        return value if value is None else check_safe_name(value)
 
 
 class FleetInitialConfig(_Strict):
@@ -860,7 +877,6 @@ class FleetConfig(_Strict):
         return self.count if self.count is not None else len(self.vehicles or [])
 
 
-NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
 
 
 class Config(_Strict):
@@ -912,11 +928,7 @@ class Config(_Strict):
     @field_validator("name")
     @classmethod
     def _safe_name(cls, value):
-        if not re.fullmatch(NAME_PATTERN, value):
-            raise ValueError(f"{value[:80]!r} is not a safe name: use 1-64 ASCII letters, digits, '_' or '-', "
-                             "starting with a letter or digit (it names the output folder results/<name> and "
-                             "the compiled library)")
-        return value
+        return check_safe_name(value)
 
     @model_validator(mode="after")
     def _cross_checks(self):

@@ -13,13 +13,17 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-__all__ = ["initial_plausibility", "plausibility_warnings", "fastest_mode", "diagnose"]
+__all__ = ["initial_plausibility", "plausibility_warnings", "run_size_warnings", "fastest_mode", "diagnose"]
 
 #: a reference speed beyond this (m/s) is not physical for an AUV
 PLAUSIBLE_SPEED = 10.0
 #: a force beyond this many times the vehicle's weight (m g) is not physical
 PLAUSIBLE_FORCE_PER_WEIGHT = 100.0
 G = 9.81
+#: a run of more RK4 steps than this is worth a warning before it starts (minutes to hours)
+LARGE_RUN_STEPS = 1e8
+#: saved samples needing more memory than this (bytes) are worth a warning before the run starts
+LARGE_RUN_BYTES = 2**30
 #: |h lambda| at which classical RK4 loses stability on the negative real axis
 RK4_STABILITY = 2.785
 
@@ -53,6 +57,28 @@ def plausibility_warnings(system) -> list[str]:
             f"{p['weight_N']:.3g} N); plausible are up to {PLAUSIBLE_SPEED:g} m/s and {limit:.3g} N. The gains "
             "are high for the initial error: lower regions[].kp or controller.Kv, or bound the far field "
             "with potential_limit (fixed-step RK4 will need a tiny step; cvodes copes)")
+    return warnings
+
+
+def run_size_warnings(config, system) -> list[str]:
+    """Warnings, before a run starts, when it would take very many RK4 steps or its saved samples
+    (t, x and every recorded output, float64) would need gigabytes of memory."""
+    from .simulation import output_function
+
+    sim = config.simulation
+    samples = round(sim.duration / sim.output_step) + 1
+    outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
+    width = 1 + system.nx + sum(outputs.numel_out(i) for i in range(outputs.n_out()))
+    memory = 8.0 * samples * width
+    warnings = []
+    if sim.integrator == "rk4" and sim.duration / sim.step > LARGE_RUN_STEPS:
+        warnings.append(f"simulation.step {sim.step:g} s over simulation.duration {sim.duration:g} s is "
+                        f"{sim.duration / sim.step:.3g} RK4 steps (minutes to hours of compute); raise the step or "
+                        "shorten the run")
+    if memory > LARGE_RUN_BYTES:
+        warnings.append(f"simulation.duration {sim.duration:g} s at simulation.output_step {sim.output_step:g} s is "
+                        f"{samples:.3g} saved samples of {width} numbers: about {memory / 2**30:.3g} GiB of memory "
+                        "for the results; raise output_step or shorten the run")
     return warnings
 
 

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import yaml
 
 from . import __version__
 from .config import Config, load_config
+from .diagnosis import run_size_warnings
 from .dop853 import choose_integrator
 from .metrics import compute_metrics
 from .simulation import Results, Simulator
@@ -106,7 +108,8 @@ def strict_json(metrics: dict) -> str:
 
 def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
                    cache_dir=None, progress: bool | None = None, fast_build: bool = False,
-                   compress: bool = False, overrides: list[str] | None = None) -> ExperimentOutput:
+                   compress: bool = False, overrides: list[str] | None = None,
+                   warn: Callable[[str], None] | None = None) -> ExperimentOutput:
     """Run a config and write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
     A config whose fixed-step RK4 is certain to diverge (eigenvalues of the Jacobian at t = 0,
@@ -121,18 +124,22 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     leaves the previous run's files as they were.  Results and metrics are
     written before the figures, so an interrupted or failed plot loses nothing.
     ``overrides`` (``KEY=VALUE``, as ``regiontrack run --set``) are applied to the
-    config and recorded in config.resolved.yaml; ``compress`` deflates results.npz.
+    config and recorded in config.resolved.yaml; ``compress`` deflates results.npz. ``warn`` receives
+    a warning, before the run starts, when it is very long or its samples need gigabytes.
     """
     config = load_config(config, overrides)
     if config.fleet is not None:   # a group of vehicles: regiontrack.fleet
         from .fleet.experiment import run_fleet_experiment
 
-        return run_fleet_experiment(config, out_dir, plots=plots, pdf=pdf, cache_dir=cache_dir, progress=progress)
+        return run_fleet_experiment(config, out_dir, plots=plots, pdf=pdf, cache_dir=cache_dir, progress=progress,
+                                    warn=warn)
     system = build(config)
     p = system.parameter_vector() if getattr(system, "n_p", 0) else None
     config, integrator_note = choose_integrator(config, system.closed_loop, system.x0_for(p), p)
     if integrator_note is not None:
         system = build(config)
+    for warning in run_size_warnings(config, system) if warn is not None else []:
+        warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _remove_leftovers(out_dir)

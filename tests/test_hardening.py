@@ -443,3 +443,82 @@ def test_a_failing_compiler_is_one_line_exit_3(tmp_path, capsys, monkeypatch, co
     code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--cache-dir", str(tmp_path / "c")])
     err = capsys.readouterr().err
     assert code == 3 and err.startswith("error:") and fragment in err and len(err.strip().splitlines()) == 1, err
+
+
+# ----------------------------------------------------------------------------- names of fleet vehicles
+@pytest.mark.parametrize("name", ["../../x", "a b", "*/ x /*", "\u540d"])
+def test_an_unsafe_fleet_vehicle_name_is_a_config_error_with_its_key_path(tmp_path, capsys, name):
+    """fleet.vehicles[].name flows into paths and C like the top-level name, so the same rule applies."""
+    cfg = yaml.safe_load((CONFIGS / "fleet_sphere.yaml").read_text())
+    count = cfg["fleet"].pop("count", None) or 2
+    cfg["fleet"]["vehicles"] = [{"name": "lead"}, {"name": name}] + [{} for _ in range(count - 2)]
+    code, err = _validate(tmp_path, capsys, cfg)
+    assert code == 2 and "  fleet.vehicles[1].name: " in err and "not a safe name" in err, err
+    assert "fleet.vehicles[0]" not in err
+
+
+# ----------------------------------------------------------------------------- runs too large to start blindly
+def test_validate_and_run_warn_before_a_huge_run(tmp_path, capsys, monkeypatch, cache_dir):
+    """step 1e-7 over 60 s is 6e8 RK4 steps; 2e6 samples need over a GiB: both are said before starting.
+    (The estimate counts the float64 numbers per sample; the boolean 'inside' flags are left out.)"""
+    steps = _write(tmp_path, _cube(simulation__step=1e-7, simulation__duration=60.0), "steps.yaml")
+    assert main(["validate", str(steps)]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "simulation.step 1e-07 s over simulation.duration 60 s is 6e+08 RK4 steps" in err
+
+    # run warns before the simulation starts (stopped here by a Ctrl-C at the start of the run)
+    import regiontrack.experiment as experiment
+
+    started = []
+
+    class Stop(experiment.Simulator):
+        def run(self, *args, **kwargs):
+            started.append(capsys.readouterr().err)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiment, "Simulator", Stop)
+    assert main(["run", str(steps), "--out", str(tmp_path / "o"), "--quiet", "--no-plots"]) == 130
+    assert started and "6e+08 RK4 steps" in started[0]
+    monkeypatch.undo()
+
+    # the memory estimate against what a run really saves per sample (results.npz of a short run)
+    capsys.readouterr()
+    short = _write(tmp_path, _cube(simulation__duration=0.07), "short.yaml")   # 8 samples, 9 parameters
+    assert main(["run", str(short), "--out", str(tmp_path / "s"), "--quiet", "--no-plots"]) == 0
+    with np.load(tmp_path / "s/results.npz") as saved:
+        per_sample = sum(saved[k].size // saved["t"].size for k in saved.files
+                         if saved[k].ndim and saved[k].shape[0] == saved["t"].size and saved[k].dtype == float)
+    long = _write(tmp_path, _cube(simulation__duration=20000.0), "long.yaml")
+    assert main(["validate", str(long)]) == 0
+    err = capsys.readouterr().err
+    assert "simulation.duration 20000 s at simulation.output_step 0.01 s is 2e+06 saved samples" in err
+    width = int(err.split("saved samples of ")[1].split(" numbers")[0])
+    assert width == per_sample
+    gib = float(err.split("about ")[1].split(" GiB")[0])
+    assert gib == pytest.approx(8 * 2_000_001 * per_sample / 2**30, rel=1e-2)
+    assert main(["validate", str(CONFIGS / "cube.yaml")]) == 0 and "warning" not in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- HOME unset
+def test_home_unset_cache_default_and_the_one_line_message(tmp_path, capsys, monkeypatch):
+    """Without HOME the cache default comes from the password database; with no entry there either,
+    `run` says in one line what to set (exit 3) instead of a traceback."""
+    import os
+    import pwd
+
+    from regiontrack.codegen import default_cache_dir
+
+    for name in ("HOME", "REGIONTRACK_CACHE", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(name, raising=False)
+    assert default_cache_dir() == Path(pwd.getpwuid(os.getuid()).pw_dir) / ".cache/regiontrack"
+
+    def no_entry(uid):
+        raise KeyError(f"getpwuid(): uid not found: {uid}")
+
+    monkeypatch.setattr(pwd, "getpwuid", no_entry)   # e.g. a container run with an arbitrary uid
+    path = _write(tmp_path, _cube(simulation__duration=0.05))
+    code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet", "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 3 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error:") and "HOME is not set" in err and "REGIONTRACK_CACHE" in err
+    assert "--cache-dir" in err

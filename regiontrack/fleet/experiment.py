@@ -10,6 +10,7 @@ import yaml
 
 from .. import __version__
 from ..config import load_config
+from ..diagnosis import run_size_warnings
 from ..experiment import RUN_FILES, ExperimentOutput, write_text_atomically
 from .metrics import compute_fleet_metrics
 from .simulation import FleetSimulator
@@ -19,7 +20,7 @@ __all__ = ["run_fleet_experiment"]
 
 
 def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool = False,
-                         cache_dir=None, progress: bool | None = None) -> ExperimentOutput:
+                         cache_dir=None, progress: bool | None = None, warn=None) -> ExperimentOutput:
     """Run a fleet config; write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
     As for a single vehicle: build before touching the folder, clear the previous run's files,
@@ -29,6 +30,8 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
 
     config = load_config(config)
     system = build_fleet(config)
+    for warning in run_size_warnings(config, system) if warn is not None else []:
+        warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in list(RUN_FILES) + [f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")]:
