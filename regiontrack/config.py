@@ -1192,6 +1192,7 @@ def load_config(source: str | Path | dict | Config, overrides: list[str] | None 
                           name)
     if overrides:
         data = apply_overrides(data, overrides, name)
+    data = _cap_duration(data)
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
@@ -1199,6 +1200,28 @@ def load_config(source: str | Path | dict | Config, overrides: list[str] | None 
     except (ArithmeticError, RecursionError) as exc:   # a safety net: numbers the bounds above did not catch
         raise ConfigError([("", f"the config's numbers cannot be checked ({type(exc).__name__}: {exc})")],
                           name) from None
+
+
+#: environment variable: a cap (s) on simulation.duration of every config loaded, so that the
+#: README's commands can be run verbatim (tests/test_readme.py) in seconds; unset: no cap
+MAX_DURATION_ENV = "REGIONTRACK_MAX_DURATION"
+
+
+def _cap_duration(data: dict) -> dict:
+    """``data`` with simulation.duration at most ``$REGIONTRACK_MAX_DURATION`` (when set)."""
+    import os
+
+    cap = os.environ.get(MAX_DURATION_ENV)
+    simulation = data.get("simulation")
+    if not cap or not isinstance(simulation, dict) or not isinstance(simulation.get("duration"), (int, float)):
+        return data
+    try:
+        limit = float(cap)
+    except ValueError:
+        raise ConfigError([("", f"${MAX_DURATION_ENV} = {cap!r} is not a number of seconds")]) from None
+    if simulation["duration"] <= limit:
+        return data
+    return {**data, "simulation": {**simulation, "duration": limit}}
 
 
 # --------------------------------------------------------------------------- --set KEY=VALUE

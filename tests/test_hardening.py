@@ -224,39 +224,16 @@ def test_the_fuzzers_judge_flags_what_it_must():
     assert fuzz._judge("validate", 2, "error: invalid config", "", None) == ""
 
 
-# ----------------------------------------------------------------------------- the README, verbatim
-def test_readme_commands_run_verbatim_from_a_fresh_clone(tmp_path, cache_dir):
-    """From the root of a `git clone` of this worktree (committed state): `regiontrack validate`, the
-    README's codegen command with its relative --out (it failed: build/ctrl/build/host/eval), and
-    `regiontrack run` of the README's tour on a config cut to 0.5 s (a full 65 s run is left to make demo)."""
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("not a git checkout")
-    clone = tmp_path / "clone"
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
-                          check=True).stdout.strip()
-    subprocess.run(["git", "clone", "--quiet", "--shared", "--no-checkout", str(ROOT), str(clone)], check=True)
-    subprocess.run(["git", "-C", str(clone), "checkout", "--quiet", head], check=True)
-    readme = (clone / "README.md").read_text()
-    codegen = "regiontrack codegen configs/cube.yaml --out build/ctrl --precision float --target cortex-m4f"
-    assert codegen in readme and "regiontrack validate" in readme and "regiontrack run configs/pipe.yaml" in readme
-    bin_dir = Path(sys.executable).parent
-
-    def sh(command: str, timeout=600):
-        return subprocess.run(command, shell=True, cwd=clone, capture_output=True, text=True, timeout=timeout,
-                              env={"PATH": f"{bin_dir}:/usr/bin:/bin", "HOME": str(tmp_path),
-                                   "REGIONTRACK_CACHE": str(cache_dir), "CI": "1"})
-
-    validate = sh("regiontrack validate configs/cube.yaml")
-    assert validate.returncode == 0 and "ok" in validate.stdout, validate.stderr
-    exported = sh(codegen + " --no-emulate")
-    assert exported.returncode == 0, exported.stderr[-2000:]
-    assert (clone / "build/ctrl/export.json").exists() and (clone / "build/ctrl/build/host/eval").exists()
-    short = yaml.safe_load((clone / "configs/pipe.yaml").read_text())
-    short["simulation"]["duration"] = 0.5
-    (clone / "configs/pipe.yaml").write_text(yaml.safe_dump(short))
-    ran = sh("regiontrack run configs/pipe.yaml --out results/pipe")
-    assert ran.returncode == 0, ran.stderr[-2000:]
-    assert np.load(clone / "results/pipe/results.npz")["t"][-1] == pytest.approx(0.5)
+# ----------------------------------------------------------------------------- defect 1: a relative --out
+def test_codegen_with_a_relative_out_from_the_working_directory(tmp_path, monkeypatch, capsys, cache_dir):
+    """The README's `--out build/ctrl` failed at 'build/ctrl/build/host/eval' (every relative --out did);
+    the README itself is run verbatim by tests/test_readme.py."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "configs").mkdir()
+    shutil.copy(CONFIGS / "cube.yaml", tmp_path / "configs/cube.yaml")
+    code = main(["codegen", "configs/cube.yaml", "--out", "build/ctrl", "--no-emulate"])
+    assert code == 0, capsys.readouterr().err
+    assert (tmp_path / "build/ctrl/export.json").exists() and (tmp_path / "build/ctrl/build/host/eval").exists()
 
 
 # ----------------------------------------------------------------------------- defects 4 and 5: validate
