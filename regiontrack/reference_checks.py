@@ -106,22 +106,22 @@ _WHAT = {
 
 
 def expression_problems(entries, lo: float, hi: float, key: str, name: str = "t", unit: str = "s",
-                        indexed: bool = True) -> list[str]:
-    """One problem per expression in ``entries`` that is not smooth on [lo, hi] (keys ``key[i]``,
-    or ``key`` for a single expression with ``indexed=False``)."""
+                        indexed: bool = True) -> list[tuple[str, str]]:
+    """One (key path, reason) per expression in ``entries`` that is not smooth on [lo, hi] (keys
+    ``key[i]``, or ``key`` for a single expression with ``indexed=False``)."""
     problems = []
     for i, entry in enumerate(entries):
         found = first_singularity(entry, lo, hi, name)
         if found is not None:
             what, at = found
             where = f"{key}[{i}]" if indexed else key
-            problems.append(f"{where}: {_WHAT[what]} at {name} = {at:.6g} {unit} ({entry!r}); it must be "
-                            f"smooth over the whole range {name} = {lo:g}..{hi:g} {unit}")
+            problems.append((where, f"{_WHAT[what]} at {name} = {at:.6g} {unit} ({entry!r}); it must be "
+                                    f"smooth over the whole range {name} = {lo:g}..{hi:g} {unit}"))
     return problems
 
 
-def reference_pitch_problems(entry, duration: float) -> list[str]:
-    """The reference pitch theta_o(t) must stay away from +-90 deg over the run."""
+def reference_pitch_problems(entry, duration: float) -> list[tuple[str, str]]:
+    """The reference pitch theta_o(t) must stay away from +-90 deg over the run: (key path, reason)."""
     evaluate = _evaluator(entry, "t")
     times = np.linspace(0.0, duration, 20 * GRID)
     theta = evaluate(times)[0]
@@ -132,9 +132,9 @@ def reference_pitch_problems(entry, duration: float) -> list[str]:
     if not hit.any():
         return []
     k = int(np.argmax(hit))
-    return [f"reference.eta_o[4]: the reference pitch reaches +-90 deg (theta_o = {theta[k]:.4g} rad at "
-            f"t = {times[k]:.4g} s, {entry!r}), where the Euler-angle kinematics J2(eta) are singular; keep "
-            "|theta_o| < pi/2 over the whole run"]
+    return [("reference.eta_o[4]", f"the reference pitch reaches +-90 deg (theta_o = {theta[k]:.4g} rad at "
+             f"t = {times[k]:.4g} s, {entry!r}), where the Euler-angle kinematics J2(eta) are singular; keep "
+             "|theta_o| < pi/2 over the whole run")]
 
 
 def depth_range(z_reference, z0: float, duration: float, margin: float = 50.0) -> tuple[float, float]:
