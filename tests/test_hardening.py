@@ -483,7 +483,7 @@ def test_home_unset_cache_default_and_the_one_line_message(tmp_path, capsys, mon
     import os
     import pwd
 
-    from regiontrack.codegen import default_cache_dir
+    from regiontrack.compiled import default_cache_dir
 
     for name in ("HOME", "REGIONTRACK_CACHE", "XDG_CACHE_HOME"):
         monkeypatch.delenv(name, raising=False)
