@@ -18,23 +18,27 @@ NumPy complex re-implementation, and the paper's formula (12) coded by hand in
 NumPy.  States are drawn inside the region, outside it, and within 1e-6 of its
 boundary, on both paper configs.
 
-Outputs (in ``benchmarks/results/``): ``derivatives.md`` (tables),
-``derivatives.csv`` (every error), ``derivatives_step_sweep.png``; with
-``--quick`` the same as ``derivatives_quick.*``.
+Measure -> data -> report: the measurement writes ``derivatives.csv`` (every
+error) and ``derivatives.json`` (settings, machine, timings, checks, boundary
+and tie diagnostics); the report ``derivatives.md`` (template
+``benchmarks/templates/derivatives.md.j2``) and ``derivatives_step_sweep.png``
+are rendered from those two files only, so ``--report-only`` re-renders them
+without measuring.  All in ``benchmarks/results/``; with ``--quick`` the same
+as ``derivatives_quick.*``.  Timing, machine info, tables and the data files
+come from the shared ``benchmarks/_harness.py``.
 
 Run from the repository root::
 
-    .venv/bin/python benchmarks/derivatives.py          # full
-    .venv/bin/python benchmarks/derivatives.py --quick  # a few states, < 1 min
+    .venv/bin/python benchmarks/derivatives.py                 # full (about 50 s idle)
+    .venv/bin/python benchmarks/derivatives.py --quick         # a few states, < 1 min
+    .venv/bin/python benchmarks/derivatives.py --report-only   # re-render from the saved data
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import pathlib
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -49,6 +53,9 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import _reference as ref  # noqa: E402  (benchmarks/_reference.py)
+from _harness import (add_report_only, machine_info, markdown_table, median_us, read_csv, read_json,  # noqa: E402
+                      render, write_csv, write_json)
+from _harness import sci as fmt  # noqa: E402
 import regiontrack as rt  # noqa: E402
 from regiontrack.kinematics import jacobian  # noqa: E402
 
@@ -500,17 +507,6 @@ def value_agreement(impl: Implementations, state: State) -> dict[str, float]:
 
 
 # =========================================================================== timing
-def median_us(fn: Callable, repeats: int) -> float:
-    """Median wall time of ``fn()`` in microseconds (after one warm-up call)."""
-    fn()
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter_ns()
-        fn()
-        samples.append(time.perf_counter_ns() - start)
-    return float(np.median(samples)) / 1e3
-
-
 def time_methods(impl: Implementations, state: State, repeats: int, mp_repeats: int) -> list[dict]:
     """Cost of one evaluation of each method, per quantity (median microseconds)."""
     rows = []
@@ -592,14 +588,6 @@ def _fmax_tie_slope() -> float:
 
 
 # =========================================================================== summaries
-def fmt(x: float) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "-"
-    if x == 0:
-        return "0"
-    return f"{x:.1e}"
-
-
 def aggregate(rows: list[dict]) -> dict:
     """(config, quantity, class, method, step) -> (max error over states, kind)."""
     out: dict = {}
@@ -626,12 +614,6 @@ def _best_step(agg, config, q, cls, method) -> tuple[float, str]:
         return math.nan, ""
     err, neg_h = min(candidates)  # ties go to the largest step
     return err, f"{-neg_h:.0e}"
-
-
-def markdown_table(header: list[str], body: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
-    return "\n".join(lines)
 
 
 def headline_table(agg, configs: list[str], counts: dict) -> str:
@@ -731,195 +713,143 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=2010)
     p.add_argument("--out", type=pathlib.Path, default=HERE / "results", help="output directory")
     p.add_argument("--configs", nargs="+", default=list(CONFIGS))
+    add_report_only(p)
     return p.parse_args(argv)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    stem = "derivatives_quick" if args.quick else "derivatives"   # --quick never overwrites the full results
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.report_only:
+        rows, data = measure(args)
+        write_csv(rows, args.out / f"{stem}.csv")
+        write_json(data, args.out / f"{stem}.json")
+    report = write_report(args.out, stem)
+    print(report)
+    print(f"\nwrote {args.out / (stem + '.md')}, {stem}.csv, {stem}.json, {stem}_step_sweep.png")
+    return 0
+
+
+def _time_law_checks(impl: Implementations) -> tuple[float, float]:
+    """The hand-written time law against the parsed config, and CasADi's d/dt, d2/dt2 against mpmath."""
+    hand_vs_config = 0.0
+    for tt in (0.0, 13.7, 42.0):
+        a, b = impl.hand.time_law(tt), impl.time_law(tt, ref.FLOAT)
+        for x, y in zip((a.eta_o, a.eta_o_dot, a.eta_o_ddot, a.S, a.S_dot, a.S_ddot),
+                        (b.eta_o, b.eta_o_dot, b.eta_o_ddot, b.S, b.S_dot, b.S_ddot)):
+            hand_vs_config = max(hand_vs_config, float(np.max(np.abs(x - y))))
+    return hand_vs_config, max(impl.time_law.float_derivative_error(tt) for tt in (0.0, 13.7, 42.0))
+
+
+def measure(args) -> tuple[list[dict], dict]:
+    """Every error (CSV rows) and everything else the report states (JSON data)."""
     n_states = args.states or (2 if args.quick else 20)
     repeats = args.repeats or (100 if args.quick else 2000)
     mp_repeats = 3 if args.quick else 15
-    args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-
-    rows, timings, gaps, values, checks, counts, crossing = [], [], [], [], [], {}, {}
-    tie = []
-    config_names = []
+    rows: list[dict] = []
+    data: dict = {"settings": {"quick": args.quick, "states_per_class": n_states, "seed": args.seed,
+                               "repeats": repeats, "mp_repeats": mp_repeats},
+                  "machine": machine_info(("casadi", "numpy", "mpmath")), "configs": [], "counts": [],
+                  "timings": [], "gaps": [], "values": [], "checks": [], "crossing": [], "tie": [],
+                  "constants": {"mp_dps": ref.MP_DPS, "cs_step": CS_STEP, "fmax_tie_slope": _fmax_tie_slope()}}
     for k, path in enumerate(args.configs):
         impl = implementations(path)
-        config_names.append(impl.name)
+        data["configs"].append(impl.name)
         states = make_states(impl, n_states, np.random.default_rng([args.seed, k]))
         jiggle_rng = np.random.default_rng([args.seed, k, 1])
+        counts: dict[str, int] = {}
         for st in states:
             compute_reference(impl, st)
             rows += evaluate_state(impl, st)
             rows += input_sensitivity(impl, st, jiggle_rng)
-            gaps.append((impl.name, st.cls, reference_crosscheck(impl, st)))
-            values.append((impl.name, st.cls, {**value_agreement(impl, st),
-                                                **{k + " floor": x for k, x in st.value_floor.items()}}))
-            counts[(impl.name, st.cls)] = counts.get((impl.name, st.cls), 0) + 1
+            data["gaps"].append([impl.name, st.cls, reference_crosscheck(impl, st)])
+            data["values"].append([impl.name, st.cls, {**value_agreement(impl, st),
+                                                       **{q + " floor": x for q, x in st.value_floor.items()}}])
+            counts[st.cls] = counts.get(st.cls, 0) + 1
             if st.cls == "boundary":
-                crossing.setdefault(impl.name, []).append((st.f_near, st.h_cross, st.note))
+                data["crossing"].append([impl.name, st.f_near, st.h_cross, st.note])
+        data["counts"] += [[impl.name, cls, n] for cls, n in counts.items()]
         # checks of the inputs shared by the methods
         ad = np.array([_vec(impl.toolkit.vr_dot(s.t, s.eta, s.v)) for s in states])
         ctrl = np.array([_vec(impl.toolkit.controller(s.t, s.eta, s.v, impl.system.theta_true)[4]) for s in states])
-        hand_vs_config = 0.0
-        for tt in (0.0, 13.7, 42.0):
-            a, b = impl.hand.time_law(tt), impl.time_law(tt, ref.FLOAT)
-            for x, y in zip((a.eta_o, a.eta_o_dot, a.eta_o_ddot, a.S, a.S_dot, a.S_ddot),
-                            (b.eta_o, b.eta_o_dot, b.eta_o_ddot, b.S, b.S_dot, b.S_ddot)):
-                hand_vs_config = max(hand_vs_config, float(np.max(np.abs(x - y))))
-        checks.append((impl.name, float(np.max(np.abs(ad - ctrl))), hand_vs_config,
-                       max(impl.time_law.float_derivative_error(tt) for tt in (0.0, 13.7, 42.0)),
-                       impl.hand_time_law_name))
+        data["checks"].append([impl.name, float(np.max(np.abs(ad - ctrl))), *_time_law_checks(impl),
+                               impl.hand_time_law_name])
         rep = next(s for s in states if s.cls == "outside" and s.note == "") if n_states > 1 else states[0]
-        timings += time_methods(impl, rep, repeats, mp_repeats)
+        data["timings"] += time_methods(impl, rep, repeats, mp_repeats)
         if impl.name == "paper_cube":
-            tie = tie_diagnostic(impl)
-
-    agg = aggregate(rows)
-    stem = "derivatives_quick" if args.quick else "derivatives"   # --quick never overwrites the full results
-    write_csv(rows, args.out / f"{stem}.csv")
-    plot_sweep(agg, config_names, args.out / f"{stem}_step_sweep.png")
-    elapsed = time.perf_counter() - start
-    report = render_report(args, agg, aggregate_median(rows), config_names, counts, timings, gaps, values, checks, crossing, tie,
-                           n_states, repeats, elapsed)
-    (args.out / f"{stem}.md").write_text(report)
-    print(report)
-    print(f"\nwrote {args.out / (stem + '.md')}, {stem}.csv, {stem}_step_sweep.png in {elapsed:.1f} s")
-    return 0
+            data["tie"] = [list(row) for row in tie_diagnostic(impl)]
+    data["machine"]["load_average_at_end"] = machine_info(())["load_average"]
+    data["seconds"] = time.perf_counter() - start
+    return rows, data
 
 
-def write_csv(rows: list[dict], path: pathlib.Path) -> None:
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: (f"{v:.6e}" if isinstance(v, float) else v) for k, v in r.items()})
+def _worst(entries, cls=None) -> dict:
+    out: dict = {}
+    for c, k, d in entries:
+        if cls is None or k == cls:
+            for q, x in d.items():
+                out[(c, q)] = max(out.get((c, q), 0.0), x if x is not None else math.nan)
+    return out
 
 
-def render_report(args, agg, median, configs, counts, timings, gaps, values, checks, crossing, tie, n_states, repeats,
-                  elapsed) -> str:
-    """The Markdown report (also printed)."""
-    def worst(entries, cls=None):
-        out = {}
-        for c, k, d in entries:
-            if cls is None or k == cls:
-                for q, x in d.items():
-                    out[(c, q)] = max(out.get((c, q), 0.0), x)
-        return out
-
-    gap = worst(gaps)
-    gap_rows = [[c, LABELS[q], fmt(gap[(c, q)])] for c in configs for q in QUANTITIES]
+def report_tables(rows: list[dict], data: dict) -> dict[str, str]:
+    """The report's tables (Markdown) from the CSV rows and the JSON data."""
+    configs = data["configs"]
+    agg, median = aggregate(rows), aggregate_median(rows)
+    counts = {(c, cls): n for c, cls, n in data["counts"]}
+    gap = _worst(data["gaps"])
+    values = data["values"]
     val_rows = []
     for c in configs:
         for cls in CLASSES:
-            w = worst([e for e in values if e[0] == c], cls)
+            w = _worst([e for e in values if e[0] == c], cls)
             val_rows.append([c, cls] + [fmt(w.get((c, k))) for k in ("vr", "vr floor", "dxi", "dxi floor", "f",
                                                                       "f floor")])
-    cross_rows = [[c, note.replace("delta = ", ""), f"{f:+.1e}", f"{h:.1e}"]
-                  for c, items in crossing.items() for f, h, note in items]
-    tie_rows = [[name, fmt(a), fmt(b), fmt(m)] for name, a, b, m in tie]
+    tie_rows = [[name, fmt(a), fmt(b), fmt(m)] for name, a, b, m in data["tie"]]
+    return {
+        "headline": headline_table(agg, configs, counts),
+        "vr_central": sweep_table(agg, configs, "vr_dot", "FD central"),
+        "vr_central_median": sweep_table(median, configs, "vr_dot", "FD central"),
+        "vr_forward": sweep_table(agg, configs, "vr_dot", "FD forward"),
+        "dxi_central": sweep_table(agg, configs, "dxi_dot", "FD central"),
+        "crossing": markdown_table(["config", "delta (dEtaS distance, + = outside)", "nearest f_i",
+                                    "crossing step h (s)"],
+                                   [[c, note.replace("delta = ", ""), f"{f:+.1e}", f"{h:.1e}"]
+                                    for c, f, h, note in data["crossing"]]),
+        "tie": markdown_table(["method", "vs left limit", "vs right limit", "vs mean"], tie_rows) if tie_rows else "",
+        "cost": cost_table(data["timings"]),
+        "gaps": markdown_table(["config", "quantity", "max gap"],
+                               [[c, LABELS[q], fmt(gap[(c, q)])] for c in configs for q in QUANTITIES]),
+        "value_agreement": markdown_table(["config", "class", "v_r", "v_r floor", "dXi", "dXi floor", "f", "f floor"],
+                                 val_rows),
+        "checks": markdown_table(["config", "max |controller vr_dot - AD function|", "hand time law vs parsed config",
+                                  "CasADi d/dt, d2/dt2 of eta_o, S vs mpmath (rel)", "hand formula's time law"],
+                                 [[c, fmt(a), fmt(b), fmt(d), n] for c, a, b, d, n in data["checks"]]),
+    }
 
-    parts = [
-        "# Derivatives of the region tracking law: accuracy and cost",
-        "",
-        f"Generated by `benchmarks/derivatives.py{' --quick' if args.quick else ''}` "
-        f"({n_states} states per class and config, seed {args.seed}, {elapsed:.1f} s; "
-        f"Python {platform.python_version()}, CasADi {ca.__version__}, mpmath {mp.__version__}, "
-        f"NumPy {np.__version__}).",
-        "",
-        "Quantities: v_r' of eq. (12) (the derivative of v_r(t, eta) along (1, J(eta) v)); df_i/d dEtaS "
-        "(rows, N x 6); dXi' along the same line; Yd (6 x 9, the Jacobian in theta of "
-        "M v_r' + C(v) v_r + D(v) v_r + g at the reference v_r, v_r').",
-        "",
-        "Methods: **AD** = the toolkit's CasADi expressions (`law.reference_acceleration`, which "
-        "`system.controller` outputs as `vr_dot`; `jacobian(f(d), d)`; the same flow construction for dXi'; "
-        "`system.regressor`). **FD** = central / forward differences of the toolkit's own CasADi functions "
-        "(v_r, dXi along the line; f in dEtaS; the inverse dynamics in theta), steps 1e-1 .. 1e-10. "
-        f"**complex step** (h = {CS_STEP:g}) of a NumPy complex128 re-implementation (branch of max(0, f) "
-        "and |x| on the real part). **hand** = NumPy float64: "
-        + "; ".join(f"{LABELS[q]}: {HAND_LABEL[q]}" for q in QUANTITIES)
-        + ", with eta_o', eta_o'', S', S'' written by hand. **Reference** = the exact formulas at "
-        f"mp.dps = {ref.MP_DPS} from the same double inputs, cross-checked against mpmath.diff of the "
-        "undifferentiated functions (table below).",
-        "",
-        "Error = ||x - x_ref||_2 / ||x_ref||_2 (Frobenius for matrices), the worst (max) over the states of "
-        "a class. † = the reference is exactly 0 there (dXi' inside the region), so the absolute error is "
-        "shown. FD best = the step with the smallest worst-case error (ties: the largest such step). "
-        "**floor** = the worst relative change of the exact value when the double inputs are changed by "
-        "1 ulp (2^-53 relative, random signs): the conditioning floor of any double-precision method.",
-        "",
-        "## Headline: relative error against the 50-digit reference",
-        "",
-        headline_table(agg, configs, counts),
-        "",
-        "## v_r': error vs FD step (worst over states)",
-        "",
-        "Central differences:",
-        "",
-        sweep_table(agg, configs, "vr_dot", "FD central"),
-        "",
-        "Central differences, median over states (the typical rather than the worst state):",
-        "",
-        sweep_table(median, configs, "vr_dot", "FD central"),
-        "",
-        "Forward differences:",
-        "",
-        sweep_table(agg, configs, "vr_dot", "FD forward"),
-        "",
-        "## dXi': central-difference error vs step (worst over states)",
-        "",
-        sweep_table(agg, configs, "dxi_dot", "FD central"),
-        "",
-        f"![error vs step](derivatives{'_quick' if args.quick else ''}_step_sweep.png)",
-        "",
-        "## Boundary states",
-        "",
-        "Within 1e-6 of the boundary dXi is C^0 and v_r' jumps; a finite difference whose stencil "
-        "(t ± h, eta ± h eta') crosses the boundary mixes the two sides. The boundary states and the step "
-        "beyond which the stencil crosses (|f_i / f_i'| of the nearest f_i, to first order):",
-        "",
-        markdown_table(["config", "delta (dEtaS distance, + = outside)", "nearest f_i", "crossing step h (s)"],
-                       cross_rows),
-        "",
-        "Exactly on the boundary (paper_cube, t = 0, phi - phi_o = 0.05 so f_phi = 0 in double, moving "
-        "outward), v_r' has no value; relative error against the left (inside) limit, the right (outside) "
-        f"limit and their mean. (CasADi's derivative of fmax(0, f) at f = 0 is {_fmax_tie_slope():g}.)",
-        "",
-        markdown_table(["method", "vs left limit", "vs right limit", "vs mean"], tie_rows) if tie_rows
-        else "(the tie state did not give f = 0 exactly; skipped)",
-        "",
-        "## Cost per evaluation (median µs, one state outside the region)",
-        "",
-        f"{repeats} repeats ({3 if args.quick else 15} for mpmath). Each call goes through Python: CasADi "
-        "Function calls include their ~µs call overhead; FD = all function calls of one derivative "
-        "(v_r': 2 calls; df/d dEtaS: 12 / 7; Yd: 18 / 10); complex step and hand are plain Python/NumPy on "
-        "6-vectors, so they measure interpreter overhead more than arithmetic.",
-        "",
-        cost_table(timings),
-        "",
-        "## Checks",
-        "",
-        "Reference self-consistency: exact mpmath formula vs mpmath.diff of the plain functions "
-        "(v_r, dXi along the line; f_i per coordinate; the inverse dynamics per theta_k), worst relative gap:",
-        "",
-        markdown_table(["config", "quantity", "max gap"], gap_rows),
-        "",
-        "The toolkit's double values (controller outputs) against the reference (worst relative error):",
-        "",
-        markdown_table(["config", "class", "v_r", "v_r floor", "dXi", "dXi floor", "f", "f floor"], val_rows),
-        "",
-        "(Near the boundary f_i ~ 1e-7 .. 1e-11 is a difference of two O(0.1) numbers, so dXi = kp max(0, f) "
-        "grad f has a large relative condition number: its floor and its error grow together; the derivatives "
-        "above are barely affected because max(0, f) enters them only through the small term "
-        "max(0, f_i) H_i dEtaS'.)",
-        "",
-        markdown_table(["config", "max |controller vr_dot - AD function|", "hand time law vs parsed config",
-                        "CasADi d/dt, d2/dt2 of eta_o, S vs mpmath (rel)", "hand formula's time law"],
-                       [[c, fmt(a), fmt(b), fmt(d), n] for c, a, b, d, n in checks]),
-    ]
-    return "\n".join(parts) + "\n"
+
+def load_data(out: pathlib.Path, stem: str) -> tuple[list[dict], dict]:
+    """The rows of ``<stem>.csv`` and the content of ``<stem>.json``."""
+    numeric = ("rel_error", "abs_error", "ref_norm", "t", "f_max", "f_near", "h_cross")
+    return read_csv(out / f"{stem}.csv", numeric), read_json(out / f"{stem}.json")
+
+
+def render_report(rows: list[dict], data: dict, stem: str) -> str:
+    """The Markdown report from the saved data (nothing else)."""
+    return render("derivatives.md.j2", {
+        "d": data, "stem": stem, "tables": report_tables(rows, data),
+        "hand_labels": "; ".join(f"{LABELS[q]}: {HAND_LABEL[q]}" for q in QUANTITIES)})
+
+
+def write_report(out: pathlib.Path, stem: str) -> str:
+    """``<stem>.md`` and ``<stem>_step_sweep.png`` from ``<stem>.csv`` and ``<stem>.json``."""
+    rows, data = load_data(out, stem)
+    plot_sweep(aggregate(rows), data["configs"], out / f"{stem}_step_sweep.png")
+    report = render_report(rows, data, stem)
+    (out / f"{stem}.md").write_text(report)
+    return report
 
 
 if __name__ == "__main__":
