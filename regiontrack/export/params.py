@@ -15,6 +15,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from .csource import c_real
+
 __all__ = ["ParamField", "param_fields", "params_header"]
 
 #: element paths whose number the schema requires to be > 0
@@ -82,15 +84,8 @@ def _increasing_pairs(fields: list[ParamField]) -> list[tuple[int, int, str]]:
     return pairs
 
 
-def _c_number(value: float, precision: str) -> str:
-    text = repr(float(value))
-    if "e" not in text and "." not in text and "inf" not in text and "nan" not in text:
-        text += ".0"
-    return text + ("f" if precision == "float" else "")
-
-
 def _initializer(field: ParamField, precision: str) -> str:
-    values = [_c_number(v, precision) for v in field.defaults]
+    values = [c_real(v, precision) for v in field.defaults]
     if not field.dims:
         return values[0]
     if len(field.dims) == 1:
