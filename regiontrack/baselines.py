@@ -3,7 +3,7 @@
 ``controller.type: point`` -- conventional adaptive (Slotine-Li) point tracking
 -------------------------------------------------------------------------------
 The region tracking law itself with every region shrunk to its centre and a
-quadratic potential, as a *config transform* (:func:`point_tracking_config`).
+quadratic potential, by :meth:`regiontrack.regions.Region.point` (:func:`point_regions`).
 Each region function keeps its shape but gets size eps (``controller.point.size``)
 and the bounded-gradient potential with the limit L' reached at a distance
 delta (``controller.point.transition``) past the shrunk boundary; its gain is
@@ -39,93 +39,39 @@ measured, but they do not enter tau.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 
 import casadi as ca
 import numpy as np
-from pydantic import ValidationError
 
-from .config import Config, ConfigError, format_validation_error
+from .config import MAX_MAGNITUDE, Config, ConfigError
 from .controller import ControlLaw
 from .kinematics import jacobian
 from .model import VehicleModel
+from .regions import Region, ShrinkError
 
-__all__ = ["point_tracking_config", "point_region_entries", "pd_gravity_law"]
-
-
-def _kp_list(entry: dict, n: int) -> list[float]:
-    kp = entry["kp"]
-    return [float(k) for k in np.broadcast_to(np.atleast_1d(np.asarray(kp, dtype=float)), (n,))]
+__all__ = ["point_regions", "pd_gravity_law"]
 
 
-def point_region_entries(entries: list[dict], size: float, transition: float,
-                         inherited_limit: float | None = None, path: str = "regions") -> list[dict]:
-    """The region config entries of the point tracker (see the module docstring)."""
-    out = []
-    eps, delta = float(size), float(transition)
-    box_limit = (eps + delta) ** 2 - eps**2
-    for i, entry in enumerate(entries):
-        entry = copy.deepcopy(entry)
-        where = f"{path}[{i}]"
-        kind = entry["type"]
-        limit = entry.get("potential_limit") or inherited_limit
-        if kind == "intersection":
-            entry["regions"] = point_region_entries(entry["regions"], size, transition, limit,
-                                                    f"{where}.regions")
-            entry["potential_limit"] = None
-            out.append(entry)
-            continue
-        if kind == "half_space":
-            raise ConfigError([(where, "controller.type point cannot shrink a half-space to a point "
-                                       "(it has no centre); use a box, sphere, ellipsoid, cylinder or depth band")])
-        if limit is None:
-            raise ConfigError([(f"{where}.potential_limit",
-                                "controller.type point needs a potential_limit on every region: it fixes the "
-                                "far-field gradient 2 kp L d that the point tracker keeps")])
-        if kind == "box":
-            n = len(entry["coordinates"])
-            entry["half_widths"] = [eps] * n
-            entry["kp"] = [k * limit / box_limit for k in _kp_list(entry, n)]
-            entry["potential_limit"] = box_limit
-        elif kind in ("sphere", "cylinder"):
-            entry["radius"] = eps
-            entry["kp"] = float(entry["kp"]) * limit / box_limit
-            entry["potential_limit"] = box_limit
-        elif kind == "depth_band":
-            mid = 0.5 * (entry["z_min"] + entry["z_max"])
-            entry["z_min"], entry["z_max"] = mid - eps, mid + eps
-            entry["kp"] = float(entry["kp"]) * limit / box_limit
-            entry["potential_limit"] = box_limit
-        elif kind == "ellipsoid":
-            c = eps / max(entry["semi_axes"])
-            entry["semi_axes"] = [c * a for a in entry["semi_axes"]]
-            ell_limit = ((eps + delta) / eps) ** 2 - 1
-            entry["kp"] = float(entry["kp"]) * limit * c**2 / ell_limit
-            entry["potential_limit"] = ell_limit
-        else:  # pragma: no cover - the schema forbids it
-            raise ConfigError([(where, f"unknown region type {kind!r}")])
-        out.append(entry)
-    return out
-
-
-def point_tracking_config(cfg: Config) -> Config:
-    """The config of the point tracker: ``cfg`` with every region shrunk to its centre.
-
-    The result has ``controller.type: region`` (it *is* the region law on tiny regions).
-    """
-    data = cfg.model_dump()
+def point_regions(cfg: Config) -> list[Region]:
+    """The regions of the point tracker: every region of ``cfg`` shrunk to its centre
+    (:meth:`regiontrack.regions.Region.point`; see the module docstring)."""
     point = cfg.controller.point
-    data["regions"] = point_region_entries(data["regions"], point.size, point.transition)
-    data["controller"]["type"] = "region"
-    data["controller"]["sliding_mode"] = None   # smc / stsmc build on this surface; the switching is theirs
-    try:
-        return Config.model_validate(data)
-    except ValidationError as exc:   # e.g. a derived kp beyond any finite bound for a tiny point.size
-        raise ConfigError([("controller.point", f"the derived point tracker is invalid at {path}: {reason} "
-                                                f"(point.size = {point.size:g}, point.transition = "
-                                                f"{point.transition:g}; larger ones give smaller derived gains)")
-                           for path, reason in format_validation_error(exc)[:3]]) from None
+    out = []
+    for i, entry in enumerate(cfg.regions):
+        try:
+            out.append(entry.to_region().point(point.size, point.transition))
+        except ShrinkError as exc:
+            raise ConfigError([(f"regions[{i}]{exc.where}", str(exc))]) from None
+    too_large = [(label, k) for i, region in enumerate(out)
+                 for (label, _, _), k in zip(region.labels(f"regions[{i}]"), region.gains())
+                 if not 0 < k <= MAX_MAGNITUDE]
+    if too_large:   # e.g. a derived kp beyond any finite bound for a tiny point.size
+        raise ConfigError([("controller.point", f"the derived point tracker is invalid at {label}: its gain kp = "
+                                                f"{k:g} exceeds {MAX_MAGNITUDE:g} (point.size = {point.size:g}, "
+                                                f"point.transition = {point.transition:g}; larger ones give "
+                                                "smaller derived gains)") for label, k in too_large[:3]])
+    return out
 
 
 def pd_gravity_law(law: ControlLaw, model: VehicleModel, p_nominal, Kp, Kd) -> ControlLaw:

@@ -11,7 +11,7 @@ intersection of all of them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import ClassVar, Sequence
 
 import casadi as ca
 import numpy as np
@@ -27,10 +27,15 @@ __all__ = [
     "DepthBand",
     "HalfSpace",
     "Intersection",
+    "REGION_CLASSES",
+    "ShrinkError",
+    "unit_of",
 ]
 
 #: Names of the six components of eta (and of dEtaS).
 COORDINATES = ("x", "y", "z", "phi", "theta", "psi")
+#: Their units.
+POSE_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 
 
 def coordinate_index(name: str) -> int:
@@ -39,6 +44,25 @@ def coordinate_index(name: str) -> int:
         return COORDINATES.index(name)
     except ValueError:
         raise ValueError(f"unknown coordinate {name!r} (use one of {', '.join(COORDINATES)})") from None
+
+
+def unit_of(coordinate: str) -> str:
+    """The unit of a coordinate of eta (m or rad)."""
+    return POSE_UNITS[coordinate_index(coordinate)]
+
+
+def _common_unit(coordinates) -> str:
+    """The unit shared by all ``coordinates`` ('' when they mix m and rad)."""
+    units = {unit_of(c) for c in coordinates}
+    return units.pop() if len(units) == 1 else ""
+
+
+class ShrinkError(ValueError):
+    """A region the point tracker cannot shrink; ``where`` is the key path below the region's own."""
+
+    def __init__(self, where: str, message: str):
+        super().__init__(message)
+        self.where = where
 
 
 def _number(value):
@@ -78,12 +102,49 @@ class Region:
     (C^1), so dXi uses min(max(0, f_i), limit) instead of max(0, f_i).
     """
 
+    #: the config's ``type`` of this region (``regions[i].type``)
+    kind: ClassVar[str]
     kp: list[float]
     potential_limit: float | None = None
 
     def functions(self, d: ca.SX) -> list[ca.SX]:  # pragma: no cover - interface
         """The f_i(dEtaS) of this region, each <= 0 inside."""
         raise NotImplementedError
+
+    def labels(self, path: str) -> list[tuple[str, str, str]]:
+        """(label, unit of f_i, unit of |df_i/d eta|) per function; ``path`` is the entry's key path."""
+        return [(f"{path} ({self.kind})", *self._units())]
+
+    def _units(self) -> tuple[str, str]:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def bounds(self) -> list[tuple[str, float, float]]:
+        """(coordinate, lower, upper) of dEtaS the region confines on its own (+-inf: one-sided)."""
+        return []
+
+    def leaves(self) -> list["Region"]:
+        """The regions this one is made of (itself unless it is an intersection)."""
+        return [self]
+
+    def point(self, size: float, transition: float, limit: float | None = None) -> "Region":
+        """The point tracker's region: this one shrunk to its centre (see :mod:`regiontrack.baselines`).
+
+        Its functions keep their shape at size ``size`` (eps); the potential turns linear at
+        ``transition`` (delta) past the shrunk boundary and the gain is rescaled so that the
+        far-field gradient is this region's.  ``limit``: an enclosing intersection's potential limit.
+        """
+        limit = self.potential_limit or limit
+        if limit is None:
+            raise ShrinkError(".potential_limit", "controller.type point needs a potential_limit on every "
+                                                  "region: it fixes the far-field gradient 2 kp L d that "
+                                                  "the point tracker keeps")
+        eps, delta = float(size), float(transition)
+        return self._shrunk(eps, delta, limit, (eps + delta) ** 2 - eps**2)
+
+    def _shrunk(self, eps: float, delta: float, limit: float, box_limit: float) -> "Region":
+        """f' = |d - c|^2 - eps^2 with L' = box_limit and kp' = kp L / L' (overridden where it differs)."""
+        raise ShrinkError("", f"controller.type point cannot shrink a {self.kind.replace('_', '-')} to a point "
+                              "(it has no centre); use a box, sphere, ellipsoid, cylinder or depth band")
 
     def gains(self) -> list[float]:
         """k_pi of each function, in the order of :meth:`functions`."""
@@ -106,6 +167,7 @@ class Box(Region):
     One function per coordinate, as in the paper's simulation 1.
     """
 
+    kind = "box"
     coordinates: Sequence[str]
     half_widths: Sequence[float]
     kp: Sequence[float]
@@ -120,11 +182,22 @@ class Box(Region):
     def functions(self, d):
         return [(d[j] - c) ** 2 - b**2 for j, b, c in zip(self.index, self.half_widths, self.center)]
 
+    def labels(self, path):
+        return [(f"{path}.{c}", f"{unit_of(c)}^2", unit_of(c)) for c in self.coordinates]
+
+    def bounds(self):
+        return [(c, m - b, m + b) for c, b, m in zip(self.coordinates, self.half_widths, self.center)]
+
+    def _shrunk(self, eps, delta, limit, box_limit):
+        return _with_limit(Box(self.coordinates, [eps] * len(self.index), [k * limit / box_limit for k in self.kp],
+                               self.center), box_limit)
+
 
 @dataclass
 class Ellipsoid(Region):
     """sum_j ((d_j - c_j) / a_j)^2 - 1 <= 0 over the chosen coordinates."""
 
+    kind = "ellipsoid"
     semi_axes: Sequence[float]
     kp: float
     coordinates: Sequence[str] = ("x", "y", "z")
@@ -139,11 +212,25 @@ class Ellipsoid(Region):
         terms = [((d[j] - c) / a) ** 2 for j, a, c in zip(self.index, self.semi_axes, self.center)]
         return [ca.sum1(ca.vertcat(*terms)) - 1]
 
+    def _units(self):
+        u = _common_unit(self.coordinates)
+        return "1", f"1/{u}" if u else ""
+
+    def bounds(self):
+        return [(c, m - a, m + a) for c, a, m in zip(self.coordinates, self.semi_axes, self.center)]
+
+    def _shrunk(self, eps, delta, limit, box_limit):
+        c = eps / max(self.semi_axes)     # the semi-axes scaled by c: the largest is eps
+        ell_limit = ((eps + delta) / eps) ** 2 - 1
+        return _with_limit(Ellipsoid([c * a for a in self.semi_axes], self.kp[0] * limit * c**2 / ell_limit,
+                                     self.coordinates, self.center), ell_limit)
+
 
 @dataclass
 class Sphere(Region):
     """sum_j (d_j - c_j)^2 - R^2 <= 0 (the paper's simulation 2, eq. before Fig. 9)."""
 
+    kind = "sphere"
     radius: float
     kp: float
     coordinates: Sequence[str] = ("x", "y", "z")
@@ -156,6 +243,16 @@ class Sphere(Region):
     def functions(self, d):
         return [_squared_distance(d, self.index, self.center) - _number(self.radius) ** 2]
 
+    def _units(self):
+        u = _common_unit(self.coordinates)
+        return f"{u}^2" if u else "", u
+
+    def bounds(self):
+        return [(c, m - self.radius, m + self.radius) for c, m in zip(self.coordinates, self.center)]
+
+    def _shrunk(self, eps, delta, limit, box_limit):
+        return _with_limit(Sphere(eps, self.kp[0] * limit / box_limit, self.coordinates, self.center), box_limit)
+
 
 @dataclass
 class Cylinder(Region):
@@ -164,6 +261,7 @@ class Cylinder(Region):
     f = sum over the two other position coordinates of (d_j - c_j)^2 - R^2.
     """
 
+    kind = "cylinder"
     axis: str
     radius: float
     kp: float
@@ -179,11 +277,21 @@ class Cylinder(Region):
     def functions(self, d):
         return [_squared_distance(d, self.index, self.center) - _number(self.radius) ** 2]
 
+    def _units(self):
+        return "m^2", "m"
+
+    def bounds(self):
+        return [(COORDINATES[j], m - self.radius, m + self.radius) for j, m in zip(self.index, self.center)]
+
+    def _shrunk(self, eps, delta, limit, box_limit):
+        return _with_limit(Cylinder(self.axis, eps, self.kp[0] * limit / box_limit, self.center), box_limit)
+
 
 @dataclass
 class DepthBand(Region):
     """z_min <= d_z <= z_max, as the single C^1 function (d_z - mid)^2 - half^2."""
 
+    kind = "depth_band"
     z_min: float
     z_max: float
     kp: float
@@ -196,11 +304,22 @@ class DepthBand(Region):
         half = 0.5 * (self.z_max - self.z_min)
         return [(d[2] - mid) ** 2 - half**2]
 
+    def _units(self):
+        return "m^2", "m"
+
+    def bounds(self):
+        return [("z", self.z_min, self.z_max)]
+
+    def _shrunk(self, eps, delta, limit, box_limit):
+        mid = 0.5 * (self.z_min + self.z_max)
+        return _with_limit(DepthBand(mid - eps, mid + eps, self.kp[0] * limit / box_limit), box_limit)
+
 
 @dataclass
 class HalfSpace(Region):
     """n . d - offset <= 0, with ``normal`` given per coordinate."""
 
+    kind = "half_space"
     normal: dict
     offset: float
     kp: float
@@ -212,11 +331,25 @@ class HalfSpace(Region):
     def functions(self, d):
         return [sum(w * d[j] for j, w in self.weights.items()) - _number(self.offset)]
 
+    def _units(self):
+        return _common_unit(self.normal), "1"
+
+    def bounds(self):
+        nonzero = {c: n for c, n in self.normal.items() if n != 0}
+        if len(nonzero) != 1:
+            return []
+        (c, n), = nonzero.items()          # n_j d_j <= offset: a one-sided bound
+        return [(c, -np.inf, self.offset / n) if n > 0 else (c, self.offset / n, np.inf)]
+
+    def point(self, size, transition, limit=None):
+        return self._shrunk(size, transition, limit, limit)     # no centre: the base class says so
+
 
 @dataclass
 class Intersection(Region):
     """All of ``regions`` at once: the concatenation of their functions."""
 
+    kind = "intersection"
     regions: Sequence[Region] = field(default_factory=list)
 
     def functions(self, d):
@@ -229,3 +362,34 @@ class Intersection(Region):
         if self.potential_limit is not None:
             return [_number(self.potential_limit)] * self.size
         return [x for r in self.regions for x in r.limits()]
+
+    def labels(self, path):
+        return [label for j, r in enumerate(self.regions) for label in r.labels(f"{path}.regions[{j}]")]
+
+    def bounds(self):
+        return [b for r in self.regions for b in r.bounds()]
+
+    def leaves(self):
+        return [leaf for r in self.regions for leaf in r.leaves()]
+
+    def point(self, size, transition, limit=None):
+        """Each part shrunk (with this intersection's potential limit where it has none); they
+        need a common centre, else the build finds no common interior."""
+        limit = self.potential_limit or limit
+        parts = []
+        for j, r in enumerate(self.regions):
+            try:
+                parts.append(r.point(size, transition, limit))
+            except ShrinkError as exc:
+                raise ShrinkError(f".regions[{j}]{exc.where}", str(exc)) from None
+        return Intersection(parts)
+
+
+def _with_limit(region: Region, limit: float) -> Region:
+    region.potential_limit = limit
+    return region
+
+
+#: every region class, by the config's ``type``
+REGION_CLASSES: dict[str, type[Region]] = {
+    cls.kind: cls for cls in (Box, Sphere, Ellipsoid, Cylinder, DepthBand, HalfSpace, Intersection)}

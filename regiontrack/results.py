@@ -27,13 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .regions import COORDINATES, POSE_UNITS
+
 __all__ = ["Results", "ResultsFormatError", "load_results", "FORMAT_VERSION", "region_functions"]
 
 #: version of the results.npz layout this module writes (1: before the schema was recorded)
 FORMAT_VERSION = 2
 
-COORDINATES = ("x", "y", "z", "phi", "theta", "psi")
-POSE_UNITS = ("m", "m", "m", "rad", "rad", "rad")
 VELOCITY_NAMES = ("u", "v", "w", "p", "q", "r")
 VELOCITY_UNITS = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
 FORCE_NAMES = ("X", "Y", "Z", "K", "M", "N")
@@ -81,45 +81,13 @@ class ResultsFormatError(ValueError):
 
 
 # ----------------------------------------------------------------------------- names
-def _unit_of(coordinate: str) -> str:
-    return POSE_UNITS[COORDINATES.index(coordinate)]
-
-
 def region_functions(config) -> list[tuple[str, str, str]]:
     """(label, unit of f_i, unit of |grad f_i|) per region function, in the order of f.
 
     Labels are the config's key paths: ``regions[0].x`` for each coordinate of a box,
-    ``regions[1] (sphere)`` for a one-function region.
+    ``regions[1] (sphere)`` for a one-function region (:meth:`regiontrack.regions.Region.labels`).
     """
-    found = []
-
-    def walk(entries, prefix):
-        for i, r in enumerate(entries):
-            path = f"{prefix}[{i}]"
-            if r.type == "box":
-                for c in r.coordinates:
-                    u = _unit_of(c)
-                    found.append((f"{path}.{c}", f"{u}^2", u))
-            elif r.type == "intersection":
-                walk(r.regions, f"{path}.regions")
-            else:
-                label = f"{path} ({r.type})"
-                if r.type in ("sphere",):
-                    u = _unit_of(r.coordinates[0]) if len({_unit_of(c) for c in r.coordinates}) == 1 else ""
-                    found.append((label, f"{u}^2" if u else "", u))
-                elif r.type == "ellipsoid":
-                    u = _unit_of(r.coordinates[0]) if len({_unit_of(c) for c in r.coordinates}) == 1 else ""
-                    found.append((label, "1", f"1/{u}" if u else ""))
-                elif r.type in ("cylinder", "depth_band"):
-                    found.append((label, "m^2", "m"))
-                elif r.type == "half_space":
-                    units = {_unit_of(c) for c in r.normal}
-                    found.append((label, units.pop() if len(units) == 1 else "", "1"))
-                else:  # pragma: no cover - the schema lists every type
-                    found.append((label, "", ""))
-
-    walk(config.regions, "regions")
-    return found
+    return [label for i, r in enumerate(config.regions) for label in r.to_region().labels(f"regions[{i}]")]
 
 
 def _schema(results: "Results") -> dict:

@@ -19,7 +19,7 @@ from .config import Config, ConfigError, load_config
 from .controller import ControlLaw, Gains, build_control_law
 from .expressions import parse_expression
 from .kinematics import pitch_singularity_margin
-from .baselines import pd_gravity_law, point_tracking_config
+from .baselines import pd_gravity_law, point_regions
 from .damping import DampingSchedule
 from .sliding_mode import sliding_mode_law
 from .environment import CurrentModel, GaussMarkov
@@ -29,37 +29,11 @@ from .parametric import ParameterLayout, column, is_symbolic, symbolize
 from .waypoints import waypoint_reference
 from .thrusters import ThrusterModel, allocation_matrix, odin_layout
 
-__all__ = ["System", "build", "make_region"]
+__all__ = ["System", "build"]
 
 #: plant.added_mass of the lumped (ODIN) vehicle when the config leaves it out: the 0.63 m
 #: sphere's 1/2 rho V per translational axis, 0 rotational (odin.md 4.1)
 ODIN_ADDED_MASS = [65.46, 65.46, 65.46, 0.0, 0.0, 0.0]
-
-
-def make_region(cfg) -> rg.Region:
-    """A :class:`regiontrack.regions.Region` from its validated config entry."""
-    region = _make_region_shape(cfg)
-    region.potential_limit = cfg.potential_limit
-    return region
-
-
-def _make_region_shape(cfg) -> rg.Region:
-    kind = cfg.type
-    if kind == "box":
-        return rg.Box(cfg.coordinates, cfg.half_widths, cfg.kp, cfg.center)
-    if kind == "sphere":
-        return rg.Sphere(cfg.radius, cfg.kp, cfg.coordinates, cfg.center)
-    if kind == "ellipsoid":
-        return rg.Ellipsoid(cfg.semi_axes, cfg.kp, cfg.coordinates, cfg.center)
-    if kind == "cylinder":
-        return rg.Cylinder(cfg.axis, cfg.radius, cfg.kp, cfg.center)
-    if kind == "depth_band":
-        return rg.DepthBand(cfg.z_min, cfg.z_max, cfg.kp)
-    if kind == "half_space":
-        return rg.HalfSpace(dict(cfg.normal), cfg.offset, cfg.kp)
-    if kind == "intersection":
-        return rg.Intersection([make_region(r) for r in cfg.regions])
-    raise ValueError(f"unknown region type {kind!r}")  # pragma: no cover - the schema forbids it
 
 
 def _interior_point(regions: list[rg.Region]) -> np.ndarray | None:
@@ -257,13 +231,13 @@ def build(cfg) -> System:
     else:
         p_true = ca.DM(model.parameter_values)
         theta_true = ca.DM(split.true_values)
-    task_regions = [make_region(r) for r in scfg.regions]
+    task_regions = [r.to_region() for r in scfg.regions]
     if cfg.controller.type in ("point", "smc", "stsmc"):   # the same law on regions shrunk to their centres
-        regions = [make_region(r) for r in point_tracking_config(cfg).regions]
+        regions = point_regions(cfg)
         numeric_regions = regions
     else:
         regions = task_regions
-        numeric_regions = [make_region(r) for r in cfg.regions] if layout.size else regions
+        numeric_regions = [r.to_region() for r in cfg.regions] if layout.size else regions
     if _interior_point(numeric_regions) is None:
         raise ConfigError([("regions", "the regions have no common interior: no point satisfies all "
                                        "f_i < 0 at once (check centers, widths and half-spaces)")])
@@ -424,7 +398,7 @@ def _fix_last_input(function: ca.Function, p: np.ndarray) -> ca.Function:
 def build_numeric_parts(cfg: Config, model: VehicleModel, split: ParameterSplit) -> dict:
     """The numeric System fields of a config (regions for the limits and gains, true theta)."""
     shrunk = cfg.controller.type in ("point", "smc", "stsmc")
-    regions = [make_region(r) for r in (point_tracking_config(cfg).regions if shrunk else cfg.regions)]
+    regions = point_regions(cfg) if shrunk else [r.to_region() for r in cfg.regions]
     true_values = np.array([cfg.vehicle.parameters[n] for n in split.names], dtype=float)
     return {"regions": regions, "region_gains": np.array([k for r in regions for k in r.gains()]),
             "split": dataclasses.replace(split, true_values=true_values)}

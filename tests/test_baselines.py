@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import regiontrack as rt
-from regiontrack.baselines import point_tracking_config
+from regiontrack.baselines import point_regions
 from conftest import configured
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -81,8 +81,8 @@ def test_point_transform_of_ellipsoids_depth_bands_and_intersections():
         {"type": "cylinder", "axis": "x", "radius": 0.5, "kp": 30, "potential_limit": 0.02}])
     region = rt.build(cfg)
     cfg["controller"]["type"] = "point"
-    shrunk = point_tracking_config(rt.load_config(cfg))
-    ell, band = shrunk.regions[0].regions
+    shrunk = point_regions(rt.load_config(cfg))
+    ell, band = shrunk[0].regions
     assert max(ell.semi_axes) == pytest.approx(1e-3) and band.z_max - band.z_min == pytest.approx(2e-3)
     assert 0.5 * (band.z_min + band.z_max) == pytest.approx(0.0, abs=1e-15)
     point = rt.build(cfg)

@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from .. import regions as rg
 from ..regions import COORDINATES
 from .fields import MAX_REGIONS, Coordinate, FiniteFloat, PositiveFloat, _Strict
 
@@ -16,6 +17,15 @@ __all__ = ["BoxConfig", "SphereConfig", "EllipsoidConfig", "CylinderConfig", "De
 class _RegionBase(_Strict):
     #: optional: f value beyond which the potential grows linearly (bounded-gradient shape)
     potential_limit: PositiveFloat | None = None
+
+    def to_region(self) -> rg.Region:
+        """This entry as its :class:`regiontrack.regions.Region` (the one interface of every consumer)."""
+        region = self._shape()
+        region.potential_limit = self.potential_limit
+        return region
+
+    def _shape(self) -> rg.Region:  # pragma: no cover - each type has its own
+        raise NotImplementedError
 
 
 class BoxConfig(_RegionBase):
@@ -40,6 +50,9 @@ class BoxConfig(_RegionBase):
             raise ValueError(f"center needs {n} entries, got {len(self.center)}")
         return self
 
+    def _shape(self):
+        return rg.Box(self.coordinates, self.half_widths, self.kp, self.center)
+
 
 class SphereConfig(_RegionBase):
     type: Literal["sphere"]
@@ -47,6 +60,9 @@ class SphereConfig(_RegionBase):
     kp: PositiveFloat
     coordinates: list[Coordinate] = Field(default_factory=lambda: ["x", "y", "z"])
     center: list[FiniteFloat] | None = None
+
+    def _shape(self):
+        return rg.Sphere(self.radius, self.kp, self.coordinates, self.center)
 
 
 class EllipsoidConfig(_RegionBase):
@@ -62,6 +78,9 @@ class EllipsoidConfig(_RegionBase):
             raise ValueError(f"semi_axes needs {len(self.coordinates)} entries, got {len(self.semi_axes)}")
         return self
 
+    def _shape(self):
+        return rg.Ellipsoid(self.semi_axes, self.kp, self.coordinates, self.center)
+
 
 class CylinderConfig(_RegionBase):
     type: Literal["cylinder"]
@@ -69,6 +88,9 @@ class CylinderConfig(_RegionBase):
     radius: PositiveFloat
     kp: PositiveFloat
     center: list[FiniteFloat] | None = None
+
+    def _shape(self):
+        return rg.Cylinder(self.axis, self.radius, self.kp, self.center)
 
 
 class DepthBandConfig(_RegionBase):
@@ -82,6 +104,9 @@ class DepthBandConfig(_RegionBase):
         if not self.z_min < self.z_max:
             raise ValueError(f"the band has no interior: z_min = {self.z_min} must be < z_max = {self.z_max}")
         return self
+
+    def _shape(self):
+        return rg.DepthBand(self.z_min, self.z_max, self.kp)
 
 
 class HalfSpaceConfig(_RegionBase):
@@ -97,10 +122,16 @@ class HalfSpaceConfig(_RegionBase):
             raise ValueError("the normal must have a nonzero entry")
         return value
 
+    def _shape(self):
+        return rg.HalfSpace(dict(self.normal), self.offset, self.kp)
+
 
 class IntersectionConfig(_RegionBase):
     type: Literal["intersection"]
     regions: list[RegionConfig] = Field(min_length=1, max_length=MAX_REGIONS)
+
+    def _shape(self):
+        return rg.Intersection([r.to_region() for r in self.regions])
 
 
 RegionConfig = Annotated[
@@ -110,4 +141,4 @@ RegionConfig = Annotated[
 ]
 IntersectionConfig.model_rebuild()
 
-REGION_TYPES = ("box", "sphere", "ellipsoid", "cylinder", "depth_band", "half_space", "intersection")
+REGION_TYPES = tuple(rg.REGION_CLASSES)

@@ -1,8 +1,9 @@
 """How each region type is drawn: its bounds along coordinates and its shape in 3-D.
 
-Drawing is a dispatch on the config's region ``type`` (one function per type in
-:data:`BOUNDS` and :data:`SHAPES`), so it can move onto the Region classes once
-they share one interface.  Every region is a set in the scaled error
+Drawing is one dispatch on the :class:`regiontrack.regions.Region` class
+(:data:`DRAWINGS`: a shape function and a bound label per class); the numbers come
+from the Region itself (:meth:`~regiontrack.regions.Region.bounds`, its fields), and an
+intersection is drawn as its parts.  Every region is a set in the scaled error
 dEtaS = S(t) (eta - eta_o(t)) (eq. 5): a point d of its boundary is drawn at
 eta = eta_o + S^-1 d.  Only the position part is drawn in 3-D (angle
 coordinates of a region are ignored there, i.e. it is drawn at zero attitude
@@ -13,16 +14,18 @@ Every artist carries a gid ``region:<type>`` (tests and tools find them by it).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
+from .. import regions as rg
 from ..expressions import parse_expression
 from ..regions import COORDINATES
 
 __all__ = ["scaling_matrices", "coordinate_bounds", "region_shapes", "draw_region", "draw_regions", "Shape",
-           "BOUNDS", "SHAPES"]
+           "Drawing", "DRAWINGS"]
 
 POSITION = ("x", "y", "z")
 
@@ -46,50 +49,6 @@ def _centre(r, n):
     return list(r.center) if r.center is not None else [0.0] * n
 
 
-def _box_bounds(r):
-    for c, b, m in zip(r.coordinates, r.half_widths, _centre(r, len(r.coordinates))):
-        yield c, m - b, m + b, rf"$\pm b_{{{_tex(c)}}}$"
-
-
-def _sphere_bounds(r):
-    for c, m in zip(r.coordinates, _centre(r, len(r.coordinates))):
-        yield c, m - r.radius, m + r.radius, r"sphere extent $\pm R$"
-
-
-def _ellipsoid_bounds(r):
-    for c, a, m in zip(r.coordinates, r.semi_axes, _centre(r, len(r.coordinates))):
-        yield c, m - a, m + a, rf"ellipsoid extent $\pm a_{{{_tex(c)}}}$"
-
-
-def _cylinder_bounds(r):
-    across = [c for c in POSITION if c != r.axis]
-    for c, m in zip(across, _centre(r, 2)):
-        yield c, m - r.radius, m + r.radius, r"cylinder extent $\pm R$"
-
-
-def _depth_band_bounds(r):
-    yield "z", r.z_min, r.z_max, r"depth band $[z_{min}, z_{max}]$"
-
-
-def _half_space_bounds(r):
-    nonzero = {c: n for c, n in r.normal.items() if n != 0}
-    if len(nonzero) == 1:                        # n_j d_j <= offset: a one-sided bound
-        (c, n), = nonzero.items()
-        limit = r.offset / n
-        yield c, (-np.inf, limit) if n > 0 else (limit, np.inf), None, "half-space bound"
-
-
-def _intersection_bounds(r):
-    for member in r.regions:
-        yield from BOUNDS[member.type](member)
-
-
-#: region type -> generator of (coordinate, lower, upper, label) in dEtaS
-BOUNDS = {"box": _box_bounds, "sphere": _sphere_bounds, "ellipsoid": _ellipsoid_bounds,
-          "cylinder": _cylinder_bounds, "depth_band": _depth_band_bounds, "half_space": _half_space_bounds,
-          "intersection": _intersection_bounds}
-
-
 def _tex(c):
     from .style import COORD_TEX
 
@@ -108,10 +67,9 @@ def coordinate_bounds(config, t: np.ndarray) -> dict[int, list[tuple[np.ndarray,
     if not diagonal:
         return out
     s = np.diagonal(S, axis1=1, axis2=2)
-    for region in config.regions:
-        for c, lo, hi, label in BOUNDS[region.type](region):
-            if isinstance(lo, tuple):     # one-sided: (lower, upper) with an infinity
-                lo, hi = lo
+    for leaf in _leaves(config):
+        for c, lo, hi in leaf.bounds():
+            label = DRAWINGS[type(leaf)].bound_label(c)
             j = COORDINATES.index(c)
             out.setdefault(j, []).append((np.full_like(t, lo) / s[:, j], np.full_like(t, hi) / s[:, j], label))
     return out
@@ -166,8 +124,8 @@ def _box_shapes(r, eta_o, S, view):
     # the faces of coordinates the box leaves free are the view's edges, not the region's
     bounded = [k for k, c in enumerate(POSITION) if c in half]
     on_boundary = [f for f in faces if any(np.ptp(corners[f][:, k]) == 0 for k in bounded)]
-    return [Shape("box", "polygons", [pts[f] for f in on_boundary], fill=True),
-            Shape("box", "lines", [pts[[a, b]] for a, b in edges])]
+    return [Shape(r.kind, "polygons", [pts[f] for f in on_boundary], fill=True),
+            Shape(r.kind, "lines", [pts[[a, b]] for a, b in edges])]
 
 
 def _quadric_shapes(kind, axes_by_coord, centre_by_coord, eta_o, S, view):
@@ -197,18 +155,18 @@ def _quadric_shapes(kind, axes_by_coord, centre_by_coord, eta_o, S, view):
 
 def _sphere_shapes(r, eta_o, S, view):
     centre = dict(zip(r.coordinates, _centre(r, len(r.coordinates))))
-    return _quadric_shapes("sphere", {c: r.radius for c in r.coordinates if c in POSITION}, centre, eta_o, S, view)
+    return _quadric_shapes(r.kind, {c: r.radius for c in r.coordinates if c in POSITION}, centre, eta_o, S, view)
 
 
 def _ellipsoid_shapes(r, eta_o, S, view):
     centre = dict(zip(r.coordinates, _centre(r, len(r.coordinates))))
     semi = {c: a for c, a in zip(r.coordinates, r.semi_axes) if c in POSITION}
-    return _quadric_shapes("ellipsoid", semi, centre, eta_o, S, view)
+    return _quadric_shapes(r.kind, semi, centre, eta_o, S, view)
 
 
 def _cylinder_shapes(r, eta_o, S, view):
     across = [c for c in POSITION if c != r.axis]
-    return _quadric_shapes("cylinder", {c: r.radius for c in across}, dict(zip(across, _centre(r, 2))),
+    return _quadric_shapes(r.kind, {c: r.radius for c in across}, dict(zip(across, _centre(r, 2))),
                            eta_o, S, view)
 
 
@@ -247,7 +205,7 @@ def _slab_shapes(kind, k, lower, upper, eta_o, S, view):
 
 
 def _depth_band_shapes(r, eta_o, S, view):
-    return _slab_shapes("depth_band", 2, r.z_min, r.z_max, eta_o, S, view)
+    return _slab_shapes(r.kind, 2, r.z_min, r.z_max, eta_o, S, view)
 
 
 def _half_space_shapes(r, eta_o, S, view):
@@ -259,24 +217,46 @@ def _half_space_shapes(r, eta_o, S, view):
         return []
     normal_eta = S.T @ n
     inward = -normal_eta / np.linalg.norm(normal_eta) * 0.12 * np.max(view[1] - view[0])
-    return [Shape("half_space", "polygons", [polygon], fill=True),
-            Shape("half_space", "arrow", (polygon.mean(axis=0), inward))]
+    return [Shape(r.kind, "polygons", [polygon], fill=True),
+            Shape(r.kind, "arrow", (polygon.mean(axis=0), inward))]
 
 
-def _intersection_shapes(r, eta_o, S, view):
-    return [shape for member in r.regions for shape in SHAPES[member.type](member, eta_o, S, view)]
+@dataclass(frozen=True)
+class Drawing:
+    """How one Region class is drawn: ``shapes(region, eta_o (6,), S position block (3, 3), view (lo, hi))``
+    and the legend label of its bound along a coordinate."""
+
+    shapes: Callable[..., list[Shape]]
+    bound_label: Callable[[str], str]
 
 
-#: region type -> shapes(region config, eta_o (6,), S position block (3, 3), view (lo, hi))
-SHAPES = {"box": _box_shapes, "sphere": _sphere_shapes, "ellipsoid": _ellipsoid_shapes,
-          "cylinder": _cylinder_shapes, "depth_band": _depth_band_shapes, "half_space": _half_space_shapes,
-          "intersection": _intersection_shapes}
+#: Region class -> its drawing (an intersection is drawn as its parts, :meth:`Region.leaves`)
+DRAWINGS: dict[type[rg.Region], Drawing] = {
+    rg.Box: Drawing(_box_shapes, lambda c: rf"$\pm b_{{{_tex(c)}}}$"),
+    rg.Sphere: Drawing(_sphere_shapes, lambda c: r"sphere extent $\pm R$"),
+    rg.Ellipsoid: Drawing(_ellipsoid_shapes, lambda c: rf"ellipsoid extent $\pm a_{{{_tex(c)}}}$"),
+    rg.Cylinder: Drawing(_cylinder_shapes, lambda c: r"cylinder extent $\pm R$"),
+    rg.DepthBand: Drawing(_depth_band_shapes, lambda c: r"depth band $[z_{min}, z_{max}]$"),
+    rg.HalfSpace: Drawing(_half_space_shapes, lambda c: "half-space bound"),
+}
+
+
+def _leaves(config) -> list[rg.Region]:
+    """The config's regions as Region objects, intersections split into their parts."""
+    return [leaf for entry in config.regions for leaf in _as_region(entry).leaves()]
+
+
+def _as_region(region) -> rg.Region:
+    """A Region, from itself or from its config entry."""
+    return region if isinstance(region, rg.Region) else region.to_region()
 
 
 def region_shapes(region, eta_o, S6, view) -> list[Shape]:
-    """The boundary of one region entry at one instant, as drawable point sets (empty: nothing to draw)."""
+    """The boundary of one region (a Region or its config entry) at one instant, as drawable point
+    sets (empty: nothing to draw)."""
     S = np.linalg.inv(np.linalg.inv(S6)[:3, :3])    # the position block of S, as seen at zero attitude error
-    return SHAPES[region.type](region, np.asarray(eta_o, dtype=float), S, view)
+    return [shape for leaf in _as_region(region).leaves()
+            for shape in DRAWINGS[type(leaf)].shapes(leaf, np.asarray(eta_o, dtype=float), S, view)]
 
 
 def _render(ax, shape: Shape, color) -> list:
@@ -287,7 +267,7 @@ def _render(ax, shape: Shape, color) -> list:
         return [art]
     if shape.kind == "polygons":
         art = Poly3DCollection(shape.points, facecolors=[color], edgecolors=[color], linewidths=0.6,
-                               alpha=0.07 if shape.region == "box" else 0.14, gid=gid)
+                               alpha=0.07 if shape.region == rg.Box.kind else 0.14, gid=gid)
         ax.add_collection3d(art)
         return [art]
     if shape.kind == "grid":
@@ -310,4 +290,4 @@ def draw_region(ax, region, eta_o, S6, view, color) -> list:
 
 
 def draw_regions(ax, config, eta_o, S6, view, color) -> list:
-    return [a for region in config.regions for a in draw_region(ax, region, eta_o, S6, view, color)]
+    return [a for leaf in _leaves(config) for a in draw_region(ax, leaf, eta_o, S6, view, color)]
