@@ -22,19 +22,16 @@ from .kinematics import pitch_singularity_margin
 from .baselines import pd_gravity_law, point_regions
 from .damping import DampingSchedule
 from .sliding_mode import sliding_mode_law
-from .environment import CurrentModel, GaussMarkov
+from .environment import CurrentModel
+from .lyapunov import lyapunov_function
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
 from .parametric import ParameterLayout, column, is_symbolic, symbolize
-from .waypoints import waypoint_reference
-from .thrusters import ThrusterModel, allocation_matrix, odin_layout
+from .plant import build_plant
+from .reference import reference_expressions
+from .thrusters import ThrusterModel
 
 __all__ = ["System", "build"]
-
-#: plant.added_mass of the lumped (ODIN) vehicle when the config leaves it out: the 0.63 m
-#: sphere's 1/2 rho V per translational axis, 0 rotational (odin.md 4.1)
-ODIN_ADDED_MASS = [65.46, 65.46, 65.46, 0.0, 0.0, 0.0]
-
 
 def _interior_point(regions: list[rg.Region]) -> np.ndarray | None:
     """A point strictly inside all region functions, or None (epigraph search)."""
@@ -243,16 +240,7 @@ def build(cfg) -> System:
                                        "f_i < 0 at once (check centers, widths and half-spaces)")])
 
     t = ca.SX.sym("t")
-    ref = scfg.reference
-    if ref.waypoints is not None:
-        eta_o = waypoint_reference(t, ref.waypoints.times, ref.waypoints.poses)
-    else:
-        eta_o = ca.vertcat(*[parse_expression(e, {"t": t}) for e in ref.eta_o])
-    scaling = ref.scaling
-    if isinstance(scaling[0], list):
-        S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": t}) for e in row]) for row in scaling])
-    else:
-        S = ca.diag(ca.vertcat(*[parse_expression(e, {"t": t}) for e in scaling]))
+    eta_o, S = reference_expressions(scfg.reference, t)
     n_theta = len(split.names)
     gains = Gains(
         Kv=_diagonal(scfg.controller.Kv),
@@ -303,39 +291,21 @@ def build(cfg) -> System:
 
     # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat],
     # then the thrusts when they lag); without plant options this is exactly the paper's plant
-    plant = _build_plant(cfg, model, p_true, t, eta, v, law.tau)
-    eta_dot, v_dot = plant["eta_dot"], plant["v_dot"]
-    x = ca.vertcat(eta, v, theta_hat, plant["extra"], *state)
-    x_dot = ca.vertcat(eta_dot, v_dot, law.theta_hat_dot, plant["extra_dot"], *([law.state_dot] if state else []))
+    plant = build_plant(cfg, model, p_true, t, eta, v, law.tau)
+    x = ca.vertcat(eta, v, theta_hat, plant.extra, *state)
+    x_dot = ca.vertcat(plant.eta_dot, plant.v_dot, law.theta_hat_dot, plant.extra_dot,
+                       *([law.state_dot] if state else []))
     closed_loop = function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
     plant_outputs = None
-    if plant["extended"]:
+    if plant.extended:
         plant_outputs = function(
-            "plant_outputs", [t, x],
-            [plant["tau_applied"], plant["thrust"], plant["thrust_demand"], plant["current"]],
+            "plant_outputs", [t, x], [plant.tau_applied, plant.thrust, plant.thrust_demand, plant.current],
             ["t", "x"], ["tau_applied", "thrust", "thrust_demand", "current"])
 
     # eq. (20) with the true M and theta_d, and the right side of eq. (22)
-    M_true = model.mass_matrix(p_true)
-    D_true = model.damping_matrix(p_true, v)
-    s = law.sliding
-    d_theta = theta_hat - theta_true
-    if isinstance(gains.Ld, ca.SX):
-        Ld_inv = ca.diag(1 / ca.diag(gains.Ld))
-    else:
-        Ld_inv = ca.DM(np.linalg.inv(gains.Ld)) if n_theta else ca.DM(0, 0)
-    Kv = gains.Kv if isinstance(gains.Kv, ca.SX) else ca.DM(gains.Kv)
-    V_kinetic = 0.5 * s.T @ M_true @ s
-    V_parameter = 0.5 * d_theta.T @ Ld_inv @ d_theta
-    V = V_kinetic + law.potential + V_parameter
-    if law.damping is None:
-        V_dot_bound = (-s.T @ Kv @ s - s.T @ D_true @ s
-                       - gains.alpha * law.region_error.T @ law.region_error)
-    else:   # region-scheduled damping: Kv s -> Kv(eta, t) s (docs/energy_aware.md, eq. E5)
-        V_dot_bound = (-s.T @ law.damping - s.T @ D_true @ s
-                       - gains.alpha * law.region_error.T @ law.region_error)
-    lyapunov = function("lyapunov", [t, x], [V, V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
-    lyapunov_terms = function("lyapunov_terms", [t, x], [V_kinetic, law.potential, V_parameter],
+    V = lyapunov_function(law, gains, model.mass_matrix(p_true), model.damping_matrix(p_true, v), theta_true)
+    lyapunov = function("lyapunov", [t, x], [V.V, V.V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
+    lyapunov_terms = function("lyapunov_terms", [t, x], [V.kinetic, V.potential, V.parameter],
                               ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
     monitor = function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
                        ["t", "x"], ["pitch_margin", "grad_f"])
@@ -343,13 +313,13 @@ def build(cfg) -> System:
     eta0 = cfg.initial_state.eta_values()
     n_state = law.state.numel() if state else 0
     x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
-                         np.zeros(plant["extra"].numel()),    # thrusters start at rest
+                         np.zeros(plant.n_extra),             # thrusters start at rest
                          np.zeros(n_state)])                  # controller states (z(0) = 0)
     initial_state = None
     if layout.size:   # x(0) as a function of p: the initial state, theta_hat(0) and theta_d may be marked
         x0_sym = ca.vertcat(*[parse_expression(e, {}) for e in scfg.initial_state.eta],
                             *[ca.SX(e) for e in scfg.initial_state.v],
-                            _initial_estimate(scfg, split, theta_true), ca.SX.zeros(plant["extra"].numel() + n_state))
+                            _initial_estimate(scfg, split, theta_true), ca.SX.zeros(plant.n_extra + n_state))
         initial_state = ca.Function("initial_state", [p], [x0_sym], ["p"], ["x0"])
 
     if cfg.controller.type in ("point", "smc", "stsmc"):
@@ -366,9 +336,9 @@ def build(cfg) -> System:
         lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
         build_seconds=time.perf_counter() - start,
         region_gains=np.array([k for r in numeric_regions for k in r.gains()]),
-        task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant["thrusters"],
-        current=plant["current_model"], n_extra=int(plant["extra"].numel()) + n_state,
-        extra_state_names=plant["extra_names"] + [f"controller_state[{j}]" for j in range(n_state)],
+        task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant.thrusters,
+        current=plant.current_model, n_extra=plant.n_extra + n_state,
+        extra_state_names=plant.extra_names + [f"controller_state[{j}]" for j in range(n_state)],
         n_controller_states=n_state, parameter_layout=layout, p=p, initial_state=initial_state,
     )
 
@@ -439,68 +409,6 @@ def _robust_adaptation(cfg: Config, law: ControlLaw, split: ParameterSplit, gain
                                 f"the initial estimate of {outside} lies outside the projection box")])
         rate = project(rate, law.theta_hat, lo, hi, ad.projection.margin)
     return dataclasses.replace(law, theta_hat_dot=rate)
-
-
-def _build_plant(cfg: Config, model: VehicleModel, p_true, t, eta, v, tau_command) -> dict:
-    """The plant's right side with the optional current and thrusters (see :class:`System`)."""
-    pc = cfg.plant
-    out = {"extended": pc.current is not None or pc.thrusters is not None, "extra": ca.SX(0, 1),
-           "extra_dot": ca.SX(0, 1), "extra_names": [], "thrusters": None, "current_model": None}
-    tau = tau_command
-    thrust = demand = ca.SX(0, 1)
-    if pc.thrusters is not None:
-        tc = pc.thrusters
-        if tc.positions is None:
-            positions, directions = odin_layout(tc.lever_arm)
-        else:
-            positions, directions = np.array(tc.positions), np.array(tc.directions)
-        try:
-            thrusters = ThrusterModel(allocation_matrix(positions, directions), tc.limit, tc.time_constant,
-                                      reverse_limit=tc.reverse_limit, dead_band=tc.dead_band,
-                                      allocation=tc.allocation, iterations=tc.iterations,
-                                      thrust_curve=tc.thrust_curve, curve_compensated=tc.curve_compensated)
-        except ValueError as exc:
-            raise ConfigError([("plant.thrusters", str(exc))]) from None
-        demand = thrusters.allocate(tau_command)
-        command = thrusters.produced(thrusters.command(tau_command, demand))
-        if thrusters.time_constant:
-            thrust = ca.SX.sym("thrust", thrusters.n)
-            out["extra"], out["extra_dot"] = thrust, thrusters.lag_rate(thrust, command)
-            out["extra_names"] = [f"thrust[{j}]" for j in range(thrusters.n)]
-        else:
-            thrust = command
-        tau = thrusters.force(thrust)
-        out["thrusters"] = thrusters
-    current = ca.SX.zeros(3)
-    if pc.current is not None:
-        cc = pc.current
-        gm = None
-        if cc.gauss_markov is not None:
-            g = cc.gauss_markov
-            gm = GaussMarkov(np.broadcast_to(np.asarray(g.sigma, dtype=float), (3,)).tolist(),
-                             g.time_constant, g.seed, g.sample_time)
-        model_c = CurrentModel(cc.velocity, gm, cc.depth_factor, cfg.simulation.duration)
-        added_mass = pc.added_mass if pc.added_mass is not None else ODIN_ADDED_MASS
-        if model.general_inertia:   # the vehicle's own M_A (structure.added_mass)
-            own = np.array(ca.evalf(ca.diag(model.added_mass_matrix(p_true)))).ravel().tolist()
-            if pc.added_mass is not None and not np.allclose(pc.added_mass, own, rtol=1e-12, atol=0):
-                raise ConfigError([("plant.added_mass", f"differs from the vehicle's own added mass {own} "
-                                                        "(vehicle.structure.added_mass); leave plant.added_mass out")])
-            added_mass = own
-        M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(added_mass)
-        if np.any(M_RB <= 0):
-            raise ConfigError([("plant.added_mass", f"exceeds the vehicle's mass matrix: M - M_A = {list(M_RB)} "
-                                                    "must be positive (the rigid-body part)")])
-        nu_c = model_c.body_velocity(t, eta)
-        nu_c_dot = model_c.body_velocity_rate(t, eta, v)
-        eta_dot, v_dot = model.forward_dynamics_in_current(p_true, eta, v, tau, nu_c, nu_c_dot, added_mass)
-        current = model_c.earth_velocity(t, eta[2])
-        out["current_model"] = model_c
-    else:
-        eta_dot, v_dot = model.forward_dynamics(p_true, eta, v, tau)
-    out.update(eta_dot=eta_dot, v_dot=v_dot, tau_applied=tau, thrust=thrust, thrust_demand=demand,
-               current=current)
-    return out
 
 
 def _initial_estimate(cfg: Config, split: ParameterSplit, theta_true=None):
