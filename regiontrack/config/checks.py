@@ -12,7 +12,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
-from ..expressions import parse_expression
+from ..reference import scaling_function
 from ..reference_checks import depth_range, expression_problems, reference_pitch_problems
 from .errors import Problem
 
@@ -118,11 +118,7 @@ def _plant_and_adaptation_problems(config) -> list[Problem]:
 
 def _nonsingular_scaling_problems(scaling, duration: float) -> list[Problem]:
     """S(t) must be nonsingular over the whole run (sampled finely)."""
-    t = ca.SX.sym("t")
-    full = isinstance(scaling[0], list)
-    rows = scaling if full else [[e if i == j else 0.0 for j in range(6)] for i, e in enumerate(scaling)]
-    S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": t}) for e in row]) for row in rows])
-    fn = ca.Function("S", [t], [S])
+    fn = scaling_function(scaling)
     times = np.linspace(0.0, duration, 2001)
     values = np.array(fn.map(times.size)(times)).reshape(6, times.size, 6).transpose(1, 0, 2)
 

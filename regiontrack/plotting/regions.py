@@ -16,12 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-import casadi as ca
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from .. import regions as rg
-from ..expressions import parse_expression
+from ..reference import sample_scaling
 from ..regions import COORDINATES
 
 __all__ = ["scaling_matrices", "coordinate_bounds", "region_shapes", "draw_region", "draw_regions", "Shape",
@@ -32,16 +31,7 @@ POSITION = ("x", "y", "z")
 
 def scaling_matrices(config, t: np.ndarray) -> np.ndarray:
     """S(t) at the sample times, shape (len(t), 6, 6)."""
-    ts = ca.SX.sym("t")
-    scaling = config.reference.scaling
-    if isinstance(scaling[0], list):
-        rows = scaling
-    else:
-        rows = [[e if i == j else 0.0 for j in range(6)] for i, e in enumerate(scaling)]
-    S = ca.vertcat(*[ca.horzcat(*[parse_expression(e, {"t": ts}) for e in row]) for row in rows])
-    fn = ca.Function("S", [ts], [ca.vec(S)])
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    return np.array(fn.map(len(t))(t)).T.reshape(len(t), 6, 6).transpose(0, 2, 1)
+    return sample_scaling(config.reference.scaling, t)
 
 
 # ----------------------------------------------------------------------------- bounds along a coordinate

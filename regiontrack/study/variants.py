@@ -113,14 +113,9 @@ def integral(t, y):
 
 def scaling_diagonal(cfg: dict, t: np.ndarray) -> np.ndarray:
     """Diagonal of S(t) at the sample times, (len(t), 6)."""
-    import casadi as ca
-    from regiontrack.expressions import parse_expression
+    from regiontrack.reference import sample_scaling
 
-    ts = ca.SX.sym("t")
-    scaling = cfg["reference"]["scaling"]
-    entries = [row[i] for i, row in enumerate(scaling)] if isinstance(scaling[0], list) else scaling
-    fn = ca.Function("s", [ts], [ca.vertcat(*[parse_expression(e, {"t": ts}) for e in entries])])
-    return np.array(fn.map(len(t))(t)).T
+    return np.diagonal(sample_scaling(cfg["reference"]["scaling"], t), axis1=1, axis2=2)
 
 
 def excursions(base: dict, results, sizes, tolerance: float = TOLERANCE
