@@ -31,9 +31,8 @@ RK4_STABILITY = 2.785
 def initial_plausibility(system) -> dict:
     """The closed loop at t = 0: reference speed |v_r,1..3| (m/s), force |tau_1..3| (N),
     torque |tau_4..6| (N m), and the force scale m g (N) they are judged against."""
-    x0 = system.x0
-    n = system.n_theta
-    out = system.controller(t=0.0, eta=x0[:6], v=x0[6:12], theta_hat=x0[12:12 + n])
+    x0, state = system.x0, system.state
+    out = system.controller(t=0.0, eta=x0[state.eta], v=x0[state.v], theta_hat=x0[state.theta_hat])
     vr = np.array(out["vr"]).ravel()
     tau = np.array(out["tau"]).ravel()
     model = system.model

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .regions import COORDINATES, POSE_UNITS
+from .state import ETA, V, StateLayout
 
 __all__ = ["Results", "ResultsFormatError", "load_results", "FORMAT_VERSION", "region_functions"]
 
@@ -134,7 +135,7 @@ def _schema(results: "Results") -> dict:
             units = ["N"] * len(columns)
             meaning = "thrust per thruster" if name == "thrust" else "allocated thrust B^+ tau, before saturation"
         elif name == "extra_states":
-            columns = [f"x[{12 + len(results.parameter_names) + j}]" for j in range(value.shape[1])]
+            columns = [f"x[{results.state.extra.start + j}]" for j in range(value.shape[1])]
             if config is not None and config.plant.thrusters is not None:
                 columns = [f"thrust[{j}]" for j in range(value.shape[1])]
             units = ["N"] * len(columns)
@@ -176,21 +177,26 @@ class Results:
     saved_metrics: dict | None = field(default=None, repr=False)
 
     @property
+    def state(self) -> StateLayout:
+        """Where eta, v, theta_hat and the extra states sit in the columns of x."""
+        return StateLayout(len(self.parameter_names), self.x.shape[1] - len(self.parameter_names) - V.stop)
+
+    @property
     def eta(self):
-        return self.x[:, :6]
+        return self.x[:, ETA]
 
     @property
     def v(self):
-        return self.x[:, 6:12]
+        return self.x[:, V]
 
     @property
     def theta_hat(self):
-        return self.x[:, 12:12 + len(self.parameter_names)]
+        return self.x[:, self.state.theta_hat]
 
     @property
     def extra_states(self):
         """States after theta_hat (the thrusts, with a thruster lag); empty otherwise."""
-        return self.x[:, 12 + len(self.parameter_names):]
+        return self.x[:, self.state.extra]
 
     @property
     def metrics(self) -> dict:

@@ -26,6 +26,7 @@ from .dop853 import HybridStepper, IntegrationStopped, c_sources, dop853_rhs
 from .kinematics import PITCH_LIMIT
 from .regions import COORDINATES
 from .results import Results
+from .state import ETA, V
 from .system import System
 
 __all__ = [
@@ -94,7 +95,7 @@ def step_watch(nx: int, max_speed: float) -> ca.Function:
     finite = ca.fabs(_pairwise(ca.vertsplit(x_next), lambda a, b: a + b)) <= np.finfo(float).max
     cos_now, cos_next = ca.cos(x[4]), ca.cos(x_next[4])
     pitch_ok = ca.logic_and(ca.fabs(cos_next) >= np.cos(PITCH_LIMIT), cos_now * cos_next > 0)
-    speed_ok = _pairwise([ca.fabs(e) for e in ca.vertsplit(x_next[6:12])], ca.fmax) <= max_speed
+    speed_ok = _pairwise([ca.fabs(e) for e in ca.vertsplit(x_next[V])], ca.fmax) <= max_speed
     cause = ca.if_else(finite, ca.if_else(pitch_ok, ca.if_else(speed_ok, 0, 3), 2), 1)
     return ca.Function("step_watch", [x, x_next], [cause], ["x", "x_next"], ["cause"])
 
@@ -148,7 +149,7 @@ def output_function(system: System) -> ca.Function:
     """
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
-    eta, v, theta_hat = x[:6], x[6:12], x[12:12 + system.n_theta]
+    eta, v, theta_hat = x[ETA], x[V], x[system.state.theta_hat]
     state = {"controller_state": x[system.nx - system.n_controller_states:]} if system.n_controller_states else {}
     pk = {"p": ca.SX.sym("p", system.n_p)} if _n_p(system) else {}
     c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **state, **pk)
@@ -433,8 +434,8 @@ class Simulator:
             reason = (f"eta[4] (theta) = {x[4]:.6g} rad reached or crossed the Euler-angle singularity "
                       "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
         else:
-            j = int(np.argmax(np.abs(x[6:12])))
-            reason = f"{names[6 + j]} = {x[6 + j]:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
+            j = V.start + int(np.argmax(np.abs(x[V])))
+            reason = f"{names[j]} = {x[j]:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
         return int(failed[0]), (f"at t = {t_bad:.6g} s (checked at the integration step ending there, "
                                 f"between saved samples): {reason}")
 
@@ -472,8 +473,8 @@ class Simulator:
             eta_o = self._reference(times, *self._p_args()).full().T[:len(chunk)]
             distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
         far = ~(distance <= sanity.max_position_error)
-        speed = np.abs(x[:, 6:12]) > sanity.max_speed
-        params = np.abs(x[:, 12:12 + self.system.n_theta]) > sanity.max_parameter
+        speed = np.abs(x[:, V]) > sanity.max_speed
+        params = np.abs(x[:, self.system.state.theta_hat]) > sanity.max_parameter
         with _fpe_quiet():
             cos_pitch = np.cos(x[:, 4])
             before = np.r_[np.cos(previous_pitch) if previous_pitch is not None else cos_pitch[0], cos_pitch[:-1]]
@@ -492,11 +493,11 @@ class Simulator:
             return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached or crossed the Euler-angle singularity "
                        "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
         if speed[r].any():
-            j = int(np.flatnonzero(speed[r])[0])
-            return r, (f"{names[6 + j]} = {x[r, 6 + j]:.4g} exceeds simulation.sanity.max_speed = "
+            j = V.start + int(np.flatnonzero(speed[r])[0])
+            return r, (f"{names[j]} = {x[r, j]:.4g} exceeds simulation.sanity.max_speed = "
                        f"{sanity.max_speed:g}")
-        j = int(np.flatnonzero(params[r])[0])
-        return r, (f"{names[12 + j]} = {x[r, 12 + j]:.4g} exceeds simulation.sanity.max_parameter = "
+        j = self.system.state.theta_hat.start + int(np.flatnonzero(params[r])[0])
+        return r, (f"{names[j]} = {x[r, j]:.4g} exceeds simulation.sanity.max_parameter = "
                    f"{sanity.max_parameter:g}")
 
     def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:

@@ -29,6 +29,7 @@ from .parameters import NonlinearParametrizationError, ParameterSplit, split_par
 from .parametric import ParameterLayout, column, is_symbolic, symbolize
 from .plant import build_plant
 from .reference import reference_expressions
+from .state import StateLayout
 from .thrusters import ThrusterModel
 
 __all__ = ["System", "build"]
@@ -151,7 +152,7 @@ class System:
             for f in dataclasses.fields(self.law) if f.name not in ("t", "eta", "v", "theta_hat", "state")
             and isinstance(getattr(self.law, f.name), ca.SX)})
         return dataclasses.replace(
-            self, config=cfg, x0=x0, law=law, theta_hat0=x0[12:12 + self.n_theta].copy(), parameter_layout=ParameterLayout([], cfg),
+            self, config=cfg, x0=x0, law=law, theta_hat0=x0[self.state.theta_hat].copy(), parameter_layout=ParameterLayout([], cfg),
             p=ca.SX(0, 1), initial_state=None, **numeric, **bound)
 
     def x0_for(self, p=None) -> np.ndarray:
@@ -174,8 +175,13 @@ class System:
         return len(self.split.names)
 
     @property
+    def state(self) -> StateLayout:
+        """Where eta, v, theta_hat and the extra states sit in x."""
+        return StateLayout(self.n_theta, self.n_extra)
+
+    @property
     def nx(self) -> int:
-        return 12 + self.n_theta + self.n_extra
+        return self.state.nx
 
     @property
     def has_plant_extensions(self) -> bool:

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..kinematics import PITCH_LIMIT
 from ..results import Results
+from ..state import ETA, V, StateLayout
 from ..simulation import Simulator, _fpe_quiet
 from .system import FleetSystem
 
@@ -40,19 +41,19 @@ class FleetResults(Results):
 
     @property
     def states(self) -> np.ndarray:
-        return self.x.reshape(len(self.t), self.count, 12 + self.n_theta)
+        return self.x.reshape(len(self.t), self.count, StateLayout(self.n_theta).nx)
 
     @property
     def eta(self):
-        return self.states[:, :, :6]
+        return self.states[:, :, ETA]
 
     @property
     def v(self):
-        return self.states[:, :, 6:12]
+        return self.states[:, :, V]
 
     @property
     def theta_hat(self):
-        return self.states[:, :, 12:]
+        return self.states[:, :, StateLayout(self.n_theta).theta_hat]
 
     @property
     def extra_states(self):
@@ -124,7 +125,7 @@ class FleetSimulator(Simulator):
                 f"{sanity.max_position_error:g} m")),
             (np.abs(np.cos(states[:, :, 4])) < np.cos(PITCH_LIMIT), lambda r, i: (
                 f"its pitch {states[r, i, 4]:.6g} rad reached the Euler-angle singularity")),
-            ((np.abs(states[:, :, 6:12]) > sanity.max_speed).any(axis=2), lambda r, i: (
+            ((np.abs(states[:, :, V]) > sanity.max_speed).any(axis=2), lambda r, i: (
                 f"a velocity exceeds simulation.sanity.max_speed = {sanity.max_speed:g}")),
             ((np.abs(states[:, :, 12:]) > sanity.max_parameter).any(axis=2), lambda r, i: (
                 f"an estimate exceeds simulation.sanity.max_parameter = {sanity.max_parameter:g}")),

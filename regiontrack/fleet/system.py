@@ -25,6 +25,7 @@ from ..controller import Gains
 from ..kinematics import pitch_singularity_margin
 from ..model import VehicleModel
 from ..parameters import NonlinearParametrizationError, split_parameters
+from ..state import StateLayout
 from ..system import System, _initial_estimate, build
 from .law import FleetVehicle, GroupLaw, PairTerm, build_group_law, group_lyapunov
 from .layout import initial_positions, interaction_pairs, vehicle_eta
@@ -73,7 +74,7 @@ class FleetSystem:
 
     @property
     def vehicle_nx(self) -> int:
-        return 12 + self.n_theta
+        return StateLayout(self.n_theta).nx
 
     @property
     def nx(self) -> int:
