@@ -192,10 +192,6 @@ class System:
     def n_regions(self) -> int:
         return int(self.law.f.numel())
 
-    def functions(self) -> list[ca.Function]:
-        """All functions, e.g. for code generation."""
-        return [self.dynamics, self.regressor, self.controller, self.closed_loop, self.lyapunov, self.monitor]
-
 
 def _gain_vector(gain, n: int) -> np.ndarray:
     if is_symbolic(gain) or (isinstance(gain, list) and any(is_symbolic(g) for g in gain)):
