@@ -10,6 +10,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..state import V
+
 __all__ = ["ETA_NAMES", "TAU_NAMES", "TAU_TOLERANCE", "TRAJECTORY_POSITION_TOLERANCE", "M4_SELF_CHECK_TOLERANCE", "TEST_VECTOR_STATES",
            "random_states", "round_states", "reference_outputs", "compare_tau", "compare_trajectories",
            "read_csv", "python_trajectory"]
@@ -99,7 +101,8 @@ def compare_trajectories(csv_data: np.ndarray, t: np.ndarray, x: np.ndarray) -> 
     nx = x.shape[1]
     c_t, c_x = csv_data[:n, 0], csv_data[:n, 1:1 + nx]
     diff = np.abs(c_x - x[:n])
-    theta_scale = np.maximum(np.abs(x[:n, 12:]).max(axis=0), 1e-300)
+    theta_hat = slice(V.stop, None)        # the exported loop's x = [eta; v; theta_hat]
+    theta_scale = np.maximum(np.abs(x[:n, theta_hat]).max(axis=0), 1e-300)
     return {
         "rows_compared": int(n),
         "rows_csv": int(len(csv_data)),
@@ -107,8 +110,8 @@ def compare_trajectories(csv_data: np.ndarray, t: np.ndarray, x: np.ndarray) -> 
         "max_abs_time": float(np.abs(c_t - t[:n]).max()),
         "max_abs_position": float(diff[:, :3].max()),
         "max_abs_angle": float(diff[:, 3:6].max()),
-        "max_abs_velocity": float(diff[:, 6:12].max()),
-        "max_rel_theta_hat": float((diff[:, 12:] / theta_scale).max()) if nx > 12 else 0.0,
+        "max_abs_velocity": float(diff[:, V].max()),
+        "max_rel_theta_hat": float((diff[:, theta_hat] / theta_scale).max()) if nx > V.stop else 0.0,
         "max_abs_state": float(diff.max()),
     }
 

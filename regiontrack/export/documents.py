@@ -162,7 +162,7 @@ def sim_config_header(system, cfg, precision: str, rt_version: str) -> str:
         "duration": sim.duration, "step": sim.step, "output_step": sim.output_step,
         "samples": int(round(sim.duration / sim.output_step)), "steps_per_sample": int(round(sim.output_step / sim.step)),
         "max_speed": float(sim.sanity.max_speed), "max_parameter": float(sim.sanity.max_parameter),
-        "min_cos_pitch": math.cos(PITCH_LIMIT), "x0": system.x0[:12 + system.n_theta]})
+        "min_cos_pitch": math.cos(PITCH_LIMIT), "x0": system.x0[:system.state.theta_hat.stop]})
 
 
 def vectors_header(system, states: Mapping[str, np.ndarray], tau_ref, precision: str, rt_version: str) -> str:

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..state import ETA, V
+
 __all__ = ["PilReport", "run_pil", "build_parser", "run_args"]
 
 
@@ -163,13 +165,14 @@ def run_pil(config, duration: float = 1.0, step: float | None = None, precision:
 def _loop(system, plant, theta_true, to_target, from_target, steps: int, h: float, precision: str):
     """Both closed loops, step by step: the target's and the desktop's."""
     n = system.n_theta
-    x0 = system.x0[:12 + n]
+    theta_hat = system.state.theta_hat            # eta, v and theta_hat: the exported controller's state
+    x0 = system.x0[:theta_hat.stop]
     pil, desk = x0.copy(), x0.copy()
     rows_pil, rows_desk, taus_pil, taus_desk, ticks, statuses = [x0.copy()], [x0.copy()], [], [], [], []
     times = [0.0]
     for k in range(steps):
         t = k * h
-        send = _round(np.r_[t, h, pil[:12]], precision)
+        send = _round(np.r_[t, h, pil[:V.stop]], precision)
         to_target.write("s " + " ".join(_bits(v, precision) for v in send) + "\n")
         answer = from_target.readline().split()
         if len(answer) != 2 + 6 + n:
@@ -177,15 +180,15 @@ def _loop(system, plant, theta_true, to_target, from_target, steps: int, h: floa
         statuses.append(int(answer[0]))
         ticks.append(int(answer[1]))
         tau = np.array([_value(a, precision) for a in answer[2:8]])
-        pil[12:] = [_value(a, precision) for a in answer[8:]]
-        eta_next, v_next = plant(pil[:6], pil[6:12], tau, theta_true, h)
-        pil[:6], pil[6:12] = np.array(eta_next).ravel(), np.array(v_next).ravel()
+        pil[theta_hat] = [_value(a, precision) for a in answer[8:]]
+        eta_next, v_next = plant(pil[ETA], pil[V], tau, theta_true, h)
+        pil[ETA], pil[V] = np.array(eta_next).ravel(), np.array(v_next).ravel()
         # the desktop: the same step with CasADi in double
-        out = system.controller(t, desk[:6], desk[6:12], desk[12:])
+        out = system.controller(t, desk[ETA], desk[V], desk[theta_hat])
         tau_d, rate = np.array(out[0]).ravel(), np.array(out[1]).ravel()
-        desk[12:] = desk[12:] + h * rate
-        eta_next, v_next = plant(desk[:6], desk[6:12], tau_d, theta_true, h)
-        desk[:6], desk[6:12] = np.array(eta_next).ravel(), np.array(v_next).ravel()
+        desk[theta_hat] = desk[theta_hat] + h * rate
+        eta_next, v_next = plant(desk[ETA], desk[V], tau_d, theta_true, h)
+        desk[ETA], desk[V] = np.array(eta_next).ravel(), np.array(v_next).ravel()
         times.append((k + 1) * h)
         rows_pil.append(pil.copy())
         rows_desk.append(desk.copy())

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ..compiled import CompiledLibrary, compile_functions, default_cache_dir, file_sha256, load_functions
+from ..state import ETA, V
 from .spec import STATE_KEYS, Sweep, SweepRun, set_key_path
 
 __all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "flatten_metrics",
@@ -237,8 +238,8 @@ def _initial_state(runtime: _GroupRuntime, base_state: dict, overrides: dict):
             set_key_path(state, key, value)
     checked = InitialStateConfig.model_validate(state["initial_state"])
     x0 = runtime.system.x0.copy()
-    x0[:6] = checked.eta_values()
-    x0[6:12] = checked.v
+    x0[ETA] = checked.eta_values()
+    x0[V] = checked.v
     return x0, state["initial_state"]
 
 
