@@ -157,7 +157,7 @@ def test_plotting_draws_and_bounds_every_type(every_type):
 
 
 def test_export_generates_c_for_every_type(every_type, tmp_path, cache_dir):
-    from regiontrack.embedded import export_controller
+    from regiontrack.export import export_controller
 
     config, _ = every_type
     report = export_controller(config, tmp_path / "export", emulate=False, states=20, cache_dir=cache_dir)
