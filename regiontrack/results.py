@@ -13,8 +13,7 @@ times, the resolved config and the run's status.  Every component has a name
 ``results.npz`` records its own schema (array -> column names, units, meaning;
 :data:`FORMAT_VERSION`), the resolved config and the timings, so
 :func:`load_results` rebuilds the same object a run returned, bit for bit.
-Files written before the schema existed (format 1) are read with the config
-saved beside them (``config.resolved.yaml``).
+Files written before the schema existed (format 1) are refused with that reason.
 """
 
 from __future__ import annotations
@@ -411,15 +410,15 @@ def load_results(path: str | Path, config=None) -> Results:
     except (OSError, ValueError, EOFError) as exc:
         raise ResultsFormatError(f"{file}: not a readable .npz file ({exc})") from None
     where = str(file)
-    if "schema" in data:
-        schema = json.loads(str(data["schema"]))
-        version = schema.get("version")
-        if not isinstance(version, int) or version > FORMAT_VERSION:
-            raise ResultsFormatError(
-                f"{where}: written in results format {version}, newer than this regiontrack reads "
-                f"({FORMAT_VERSION}); upgrade regiontrack to load it")
-    else:
-        version = 1   # before the schema: the arrays of Results.arrays(), the config beside it
+    if "schema" not in data:
+        raise ResultsFormatError(f"{where}: records no schema (results format 1, written before regiontrack "
+                                 "0.1 recorded one); re-run the config to get a loadable file")
+    schema = json.loads(str(data["schema"]))
+    version = schema.get("version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ResultsFormatError(
+            f"{where}: written in results format {version}, newer than this regiontrack reads "
+            f"({FORMAT_VERSION}); upgrade regiontrack to load it")
     required = ("t", "eta", "v", "theta_hat", "parameter_names", "status", "task_f")
     missing = [k for k in required if k not in data]
     if missing:
@@ -450,11 +449,7 @@ def load_results(path: str | Path, config=None) -> Results:
     metrics = None
     if (folder / "metrics.json").is_file():
         metrics = json.loads((folder / "metrics.json").read_text())
-        if not timings:
-            timings = metrics.get("wall_time_s", {})
     theta_true = data.get("theta_true")
-    if theta_true is None and metrics is not None and "theta_true" in metrics:
-        theta_true = np.array([metrics["theta_true"][n] for n in names], dtype=float)
     return Results(t=data["t"], x=x, outputs=outputs, parameter_names=names, status=str(data["status"]),
                    message=str(data.get("message", "")), timings=timings,
                    inside=data.get("inside_each"), entry_tolerance=float(data.get("entry_tolerance", 0.0)),

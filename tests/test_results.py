@@ -128,22 +128,29 @@ def test_the_file_records_names_and_units_of_every_array(run):
     assert schema["arrays"]["task_f"]["columns"][3:] == ["regions[1].phi", "regions[1].theta", "regions[1].psi"]
 
 
-def test_files_from_before_the_schema_load_with_the_config_beside_them(run, tmp_path):
+def test_files_from_before_the_schema_are_refused_with_the_reason(run, tmp_path):
     result, out = run
-    old = result.results.arrays()             # format 1: the arrays only, compressed
+    old = result.results.arrays()             # format 1: the arrays only, no schema
     np.savez_compressed(tmp_path / "results.npz", **{k: v for k, v in old.items() if v is not None})
+    with pytest.raises(ResultsFormatError, match="no schema .*re-run the config"):
+        rt.load_results(tmp_path)
+    data = dict(np.load(out / "results.npz"))
+    del data["task_f"]
+    np.savez(tmp_path / "results.npz", **data)
+    with pytest.raises(ResultsFormatError, match="lacks task_f"):
+        rt.load_results(tmp_path)
+
+
+def test_a_config_beside_the_file_serves_when_none_is_stored(run, tmp_path):
+    result, out = run
+    data = dict(np.load(out / "results.npz"))
+    del data["config"]
+    np.savez(tmp_path / "results.npz", **data)
+    with pytest.warns(UserWarning, match="no config"):
+        assert rt.load_results(tmp_path).config is None
     (tmp_path / "config.resolved.yaml").write_text((out / "config.resolved.yaml").read_text())
     loaded = rt.load_results(tmp_path)
     assert np.array_equal(loaded.x, result.results.x) and loaded.config == result.config
-    assert all(np.array_equal(loaded.outputs[k], result.results.outputs[k]) for k in result.results.outputs)
-
-    (tmp_path / "config.resolved.yaml").unlink()
-    with pytest.warns(UserWarning, match="no config"):
-        assert rt.load_results(tmp_path).config is None
-    del old["task_f"]
-    np.savez(tmp_path / "results.npz", **{k: v for k, v in old.items() if v is not None})
-    with pytest.raises(ResultsFormatError, match="lacks task_f"):
-        rt.load_results(tmp_path)
 
 
 def test_newer_or_broken_files_say_why(run, tmp_path):
