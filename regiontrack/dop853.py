@@ -266,11 +266,10 @@ class HybridStepper:
             "bdf", "cvodes", self._dae, 0.0, times - t_start,
             {"abstol": self.bdf_atol, "reltol": self.bdf_rtol, "max_num_steps": self.sim.max_num_steps,
              **self.bdf_options})
-        old = np.seterr(all="ignore")
         try:
-            xf = np.array(integrator(x0=x, p=t_start if self.p is None else np.r_[t_start, self.p])["xf"]).T
+            with np.errstate(all="ignore"):
+                xf = np.array(integrator(x0=x, p=t_start if self.p is None else np.r_[t_start, self.p])["xf"]).T
         finally:
-            np.seterr(**old)
             try:
                 stats = integrator.stats()
             except RuntimeError:                                # no stats of a call that failed early

@@ -452,7 +452,7 @@ class Simulator:
 
         def step(xt: np.ndarray) -> np.ndarray:
             t0 = float(xt[-1])
-            with _fpe_quiet():
+            with np.errstate(all="ignore"):
                 xf = np.array(integrator(x0=xt[:-1], p=np.r_[t0, self._p_args()[0]] if self._p_args() else t0)["xf"])
             return np.vstack([xf, t0 + grid]).T
 
@@ -468,14 +468,14 @@ class Simulator:
         sanity = self.sim.sanity
         x = chunk[:, :-1]
         bad = ~np.isfinite(x)
-        with _fpe_quiet():
+        with np.errstate(all="ignore"):
             times = np.resize(chunk[:, -1], self.samples_per_chunk)   # a last, shorter chunk is padded
             eta_o = self._reference(times, *self._p_args()).full().T[:len(chunk)]
             distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
         far = ~(distance <= sanity.max_position_error)
         speed = np.abs(x[:, V]) > sanity.max_speed
         params = np.abs(x[:, self.system.state.theta_hat]) > sanity.max_parameter
-        with _fpe_quiet():
+        with np.errstate(all="ignore"):
             cos_pitch = np.cos(x[:, 4])
             before = np.r_[np.cos(previous_pitch) if previous_pitch is not None else cos_pitch[0], cos_pitch[:-1]]
             pitch = (np.abs(cos_pitch) < np.cos(PITCH_LIMIT)) | (before * cos_pitch < 0)
@@ -510,7 +510,7 @@ class Simulator:
         tp = np.r_[t, np.repeat(t[-1:], pad)]
         xp = np.vstack([x, np.repeat(x[-1:], pad, axis=0)])
         collected: dict[str, list] = {name: [] for name in fn.name_out()}
-        with _fpe_quiet():
+        with np.errstate(all="ignore"):
             for i in range(0, n + pad, k):
                 for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k], *self._p_args())):
                     collected[name].append(value.copy())
@@ -610,14 +610,6 @@ class _InterruptAtChunkEnd:
         self.previous = {}
 
 
-class _fpe_quiet:
-    def __enter__(self):
-        self.old = np.seterr(all="ignore")
-
-    def __exit__(self, *exc):
-        np.seterr(**self.old)
-
-
 def cvodes_rhs(system: System) -> ca.Function:
     """The closed loop in integrator form ``(t, x, p) -> ode`` with p the chunk's start time
     (then the runtime parameters, for a parametric system)."""
@@ -638,20 +630,10 @@ def _advice(sim) -> str:
     return f"Try tighter simulation.rtol/atol (now {sim.rtol:g}/{sim.atol:g}) or a larger max_num_steps"
 
 
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
 def _make_bar(total: int, enabled: bool, name: str):
-    if not enabled:
-        return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"simulating {name}", unit="sample", leave=False)
+    return tqdm(total=total, desc=f"simulating {name}", unit="sample", leave=False, disable=not enabled)
 
 
 def simulate(system: System, **kwargs) -> Results:

@@ -15,7 +15,7 @@ import numpy as np
 from ..kinematics import PITCH_LIMIT
 from ..results import Results
 from ..state import ETA, V, StateLayout
-from ..simulation import Simulator, _fpe_quiet
+from ..simulation import Simulator
 from .system import FleetSystem
 
 __all__ = ["FleetResults", "FleetSimulator", "PER_VEHICLE_OUTPUTS"]
@@ -114,7 +114,7 @@ class FleetSimulator(Simulator):
         sanity = self.sim.sanity
         x = chunk[:, :-1]
         states = system.vehicle_states(x)                           # (rows, N, vehicle_nx)
-        with _fpe_quiet():
+        with np.errstate(all="ignore"):
             times = np.resize(chunk[:, -1], self.samples_per_chunk)
             eta_o = self._reference(times).full().T[:len(chunk)]
             distance = np.linalg.norm(states[:, :, :3] - eta_o[:, None, :3], axis=2)

@@ -306,7 +306,7 @@ def _simulate(runtime: _GroupRuntime, x0s: list[np.ndarray]):
 
 def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     """Advance up to M runs together, a chunk per call into C, checking each run as Simulator.run does."""
-    from ..simulation import Results, _advice, _fpe_quiet
+    from ..simulation import Results, _advice
 
     sim = runtime.simulator
     system, cfg = runtime.system, sim.sim
@@ -330,7 +330,7 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     active = np.array([s == "completed" for s in status] + [False] * (m - n))
     done = 0
     while done < total and active.any():
-        with _fpe_quiet():   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
+        with np.errstate(all="ignore"):   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
             XT, *watch = runtime.batch_call(xt, cfg.step)
         chunks = XT.reshape(m, k, nxt)
         watches = watch[0].reshape(m, k, -1) if watch else None

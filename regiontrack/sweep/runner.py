@@ -348,10 +348,9 @@ def _peak_rss_mib() -> float:
 
 
 def _bar(total, name, progress):
-    from ..simulation import _NoBar, _progress_enabled
-
-    if not (_progress_enabled() if progress is None else progress):
-        return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"sweep {name}", unit="run", smoothing=0.1)
+    from ..simulation import _progress_enabled
+
+    enabled = _progress_enabled() if progress is None else progress
+    return tqdm(total=total, desc=f"sweep {name}", unit="run", smoothing=0.1, disable=not enabled)
