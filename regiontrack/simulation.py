@@ -175,14 +175,6 @@ def output_function(system: System) -> ca.Function:
     return ca.Function("outputs", [t, x, *pk.values()], values, ["t", "x", *pk], names)
 
 
-class DivergenceError(RuntimeError):
-    """Raised by :meth:`Simulator.run` with ``raise_on_divergence=True``."""
-
-    def __init__(self, message: str, results: Results):
-        super().__init__(message)
-        self.results = results
-
-
 # ----------------------------------------------------------------------------- simulator
 def _progress_enabled() -> bool:
     return sys.stderr.isatty() and not os.environ.get("CI")
@@ -272,7 +264,7 @@ class Simulator:
         return self.library
 
     # -- running
-    def run(self, raise_on_divergence: bool = False, *, p=None, x0=None) -> Results:
+    def run(self, *, p=None, x0=None) -> Results:
         """Simulate ``simulation.duration`` seconds; never loses computed samples.
 
         Divergence (NaN/Inf, a sanity bound, the Euler singularity) and Ctrl-C
@@ -377,8 +369,6 @@ class Simulator:
                           entry_tolerance=tol, config=system.config, theta_true=system.theta_true)
         if isinstance(stepper, HybridStepper):
             results.integrator_log = stepper.report()
-        if raise_on_divergence and status in ("diverged", "failed"):
-            raise DivergenceError(message, results)
         return results
 
     def _stepper(self, library: CompiledLibrary, **options):

@@ -86,8 +86,8 @@ class FleetSimulator(Simulator):
 
     system: FleetSystem
 
-    def run(self, raise_on_divergence: bool = False) -> FleetResults:
-        results = super().run(raise_on_divergence)
+    def run(self) -> FleetResults:
+        results = super().run()
         system = self.system
         fields = {f.name: getattr(results, f.name) for f in dataclasses.fields(Results)}
         return FleetResults(**fields, count=system.count, vehicle_names=[v.name for v in system.vehicles],
