@@ -103,9 +103,7 @@ def test_point_transform_refuses_what_it_cannot_shrink(regions, message):
         rt.build(configured("cube", controller={"type": "point"}, regions=regions))
 
 
-def np_J(eta):
-    from test_plant import np_J as J
-    return J(eta)
+from oracles import J as np_J  # noqa: E402
 
 
 def test_pd_plus_gravity_is_the_documented_law():

@@ -153,19 +153,7 @@ def vdot_function(name):
 
 
 # ----------------------------------------------------------------------------- NumPy helpers
-def np_J(eta):
-    ph, th, ps = eta[3:]
-    c, s = np.cos, np.sin
-    Rz = np.array([[c(ps), -s(ps), 0], [s(ps), c(ps), 0], [0, 0, 1]])
-    Ry = np.array([[c(th), 0, s(th)], [0, 1, 0], [-s(th), 0, c(th)]])
-    Rx = np.array([[1, 0, 0], [0, c(ph), -s(ph)], [0, s(ph), c(ph)]])
-    T = np.array([[1, s(ph) * np.tan(th), c(ph) * np.tan(th)],
-                  [0, c(ph), -s(ph)],
-                  [0, s(ph) / c(th), c(ph) / c(th)]])
-    J = np.zeros((6, 6))
-    J[:3, :3] = Rz @ Ry @ Rx
-    J[3:, 3:] = T
-    return J
+from oracles import J as np_J  # noqa: E402  (kinematics from elementary rotations)
 
 
 class NumpyLaw:

@@ -1,5 +1,6 @@
-"""The ODIN model of eq. (2) and the regressor of eqs. (3)/(16), against a NumPy
-re-implementation of the formulas in shared/research/odin.md (sections 3 and 4.2)."""
+"""The ODIN model of eq. (2) and the regressor of eqs. (3)/(16), against NumPy: C(v) and g(eta)
+from first principles (tests/oracles.py: Kirchhoff's equations, weight and buoyancy), D(v) and
+the regressor's columns as written in shared/research/odin.md (sections 3 and 4.2)."""
 
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from regiontrack.parameters import (
     split_parameters,
 )
 
+import oracles
 from conftest import minimal_config
 
 # ----------------------------------------------------------------------------- NumPy model
@@ -24,20 +26,8 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 ODIN = {name: value for name, (value, _, _) in ODIN_PARAMETERS.items()}
 
 
-def skew(a):
-    return np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-
-
 def np_mass(P):
     return np.diag([P["m_T"]] * 3 + [P["I_T"]] * 3)
-
-
-def np_coriolis(M, v):
-    """odin.md 3.2 (MSS m2c): C = [[0, -S(a1)], [-S(a1), -S(a2)]]."""
-    M = 0.5 * (M + M.T)
-    a1 = M[:3, :3] @ v[:3] + M[:3, 3:] @ v[3:]
-    a2 = M[3:, :3] @ v[:3] + M[3:, 3:] @ v[3:]
-    return np.block([[np.zeros((3, 3)), -skew(a1)], [-skew(a1), -skew(a2)]])
 
 
 def np_damping(P, v):
@@ -47,23 +37,13 @@ def np_damping(P, v):
 
 
 def np_restoring(P, eta):
-    """odin.md 3.4 (MSS gvect) with the lumped coefficients."""
-    wb, xw, yw, zw = P["W_minus_B"], P["xgW_minus_xbB"], P["ygW_minus_ybB"], P["zgW_minus_zbB"]
-    ph, th = eta[3], eta[4]
-    sp, cp, st, ct = np.sin(ph), np.cos(ph), np.sin(th), np.cos(th)
-    return np.array([
-        wb * st,
-        -wb * ct * sp,
-        -wb * ct * cp,
-        -yw * ct * cp + zw * ct * sp,
-        zw * st + xw * ct * cp,
-        -xw * ct * sp - yw * st,
-    ])
+    """g(eta) of weight and buoyancy with the lumped coefficients W - B and W r_g - B r_b."""
+    return oracles.restoring(P["W_minus_B"], [P["xgW_minus_xbB"], P["ygW_minus_ybB"], P["zgW_minus_zbB"]], eta)
 
 
 def np_inverse_dynamics(P, eta, v, vr, a, M=None):
     M = np_mass(P) if M is None else M
-    return M @ a + np_coriolis(M, v) @ vr + np_damping(P, v) @ vr + np_restoring(P, eta)
+    return M @ a + oracles.kirchhoff_matrix(M, v) @ vr + np_damping(P, v) @ vr + np_restoring(P, eta)
 
 
 def np_regressor9(eta, v, vr, a):
@@ -136,7 +116,8 @@ def test_coriolis_skew_symmetric_and_powerless(odin_model, model_functions):
         assert abs(v @ C @ v) <= 1e-12 * np.linalg.norm(v) ** 2 * np.abs(C).max()
         s = rng.normal(size=6)
         assert abs(s @ C @ s) <= 1e-12 * np.linalg.norm(s) ** 2 * np.abs(C).max()
-        assert np.allclose(C, np_coriolis(np_mass(ODIN), v), rtol=1e-14, atol=1e-12)
+        assert np.allclose(C, oracles.kirchhoff_matrix(np_mass(ODIN), v), rtol=1e-14, atol=1e-12)
+        assert np.allclose(C @ v, oracles.kirchhoff_force(np_mass(ODIN), v), rtol=1e-13, atol=1e-12)
 
 
 def test_coriolis_of_a_full_mass_matrix():
@@ -152,7 +133,9 @@ def test_coriolis_of_a_full_mass_matrix():
         C = np.array(fn(M, v))
         assert np.allclose(C, -C.T, atol=1e-14)
         assert abs(v @ C @ v) < 1e-12 * np.abs(C).max()
-        assert np.allclose(C, np_coriolis(M, v), rtol=1e-13, atol=1e-13)
+        assert np.allclose(C, oracles.kirchhoff_matrix(M, v), rtol=1e-13, atol=1e-13)
+        # Kirchhoff's equations: C(v) v from T = v'Mv/2 by AD, not from the matrix's formula
+        assert np.allclose(C @ v, oracles.kirchhoff_force(M, v), rtol=1e-13, atol=1e-12)
 
 
 def test_damping_positive_definite(odin_model, model_functions):

@@ -24,6 +24,7 @@ from regiontrack.environment import CurrentModel, GaussMarkov, gauss_markov_samp
 from regiontrack.model import ODIN_PARAMETERS, VehicleModel
 from regiontrack.simulation import Simulator, state_names
 from regiontrack.thrusters import ThrusterModel, allocation_matrix, odin_layout
+import oracles
 from conftest import configured, lyapunov_derivative
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -40,36 +41,17 @@ def cube_system():
 
 
 # ----------------------------------------------------------------------------- NumPy plant
-def np_rot(phi, th, psi):
-    c, s = np.cos, np.sin
-    Rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
-    Ry = np.array([[c(th), 0, s(th)], [0, 1, 0], [-s(th), 0, c(th)]])
-    Rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
-    return Rz @ Ry @ Rx
-
-
-def np_J(eta):
-    ph, th = eta[3], eta[4]
-    T = np.array([[1, np.sin(ph) * np.tan(th), np.cos(ph) * np.tan(th)],
-                  [0, np.cos(ph), -np.sin(ph)],
-                  [0, np.sin(ph) / np.cos(th), np.cos(ph) / np.cos(th)]])
-    J = np.zeros((6, 6))
-    J[:3, :3] = np_rot(*eta[3:])
-    J[3:, 3:] = T
-    return J
+np_rot, np_J = oracles.rotation, oracles.J
 
 
 def np_coriolis_times(mass_diag, nu):
-    """C(nu) nu of Fossen's m2c for a diagonal M (odin.md 3.2)."""
-    v1, v2 = nu[:3], nu[3:]
-    a1, a2 = mass_diag[:3] * v1, mass_diag[3:] * v2
-    return np.r_[np.cross(v2, a1), np.cross(v1, a1) + np.cross(v2, a2)]
+    """C(nu) nu for a diagonal M, by Kirchhoff's equations (tests/oracles.py)."""
+    return oracles.kirchhoff_force(np.diag(mass_diag), nu)
 
 
 def np_g(eta):
-    ph, th = eta[3], eta[4]
-    return np.array([W_B * np.sin(th), -W_B * np.cos(th) * np.sin(ph), -W_B * np.cos(th) * np.cos(ph),
-                     ZW * np.cos(th) * np.sin(ph), ZW * np.sin(th), 0.0])
+    """ODIN's g(eta): net weight W - B, the centre of gravity ZW/W below the centre of buoyancy."""
+    return oracles.restoring(W_B, [0.0, 0.0, ZW], eta)
 
 
 MASS = np.array([M_T] * 3 + [I_T] * 3)
