@@ -114,9 +114,10 @@ def test_each_shipped_config_runs(name, cache_dir):
     assert results.status == "completed", results.message
     assert results.t[-1] == pytest.approx(2.0)
     assert np.all(np.isfinite(results.x))
-    # no disturbance and the true plant: V must not increase (eq. 22) beyond integration error
+    # no disturbance and the true plant: V must not increase (eq. 22) beyond integration error,
+    # judged per step against the value it rises from (a bound of V(0) would hide a late rise)
     V = results.outputs["V"].ravel()
-    assert np.max(np.diff(V)) <= 1e-6 * V[0]
+    assert np.all(np.diff(V) <= 1e-6 * np.abs(V[:-1]) + 1e-9), np.max(np.diff(V) / np.abs(V[:-1]))
 
 
 @pytest.fixture(scope="module")
