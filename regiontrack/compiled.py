@@ -49,6 +49,8 @@ from typing import Mapping, NamedTuple, Sequence
 
 import casadi
 
+from .atomic import write_text_atomically
+
 __all__ = [
     "CACHE_FORMAT_VERSION",
     "CompilationError",
@@ -365,24 +367,6 @@ def file_sha256(path: pathlib.Path) -> str:
     return digest.hexdigest()
 
 
-def write_atomically(path: pathlib.Path, text: str) -> None:
-    """Write ``text`` to ``path`` so readers see the old file or the new one.
-
-    The text goes to a unique temporary file in the same directory, which is
-    then renamed over ``path``.
-    """
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent,
-                                             prefix=f".{path.name}.",
-                                             suffix=".tmp")
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        _remove_quietly(pathlib.Path(temporary))
-        raise
-
-
 def _remove_quietly(path: pathlib.Path) -> None:
     """Delete ``path`` if it exists, ignoring errors."""
     try:
@@ -424,7 +408,7 @@ def write_checksum_record(record_path: pathlib.Path,
         The recorded sha256 hex digest.
     """
     digest = file_sha256(library_path)
-    write_atomically(record_path, f"{digest}  {library_path.name}\n")
+    write_text_atomically(record_path, f"{digest}  {library_path.name}\n")
     return digest
 
 
@@ -812,7 +796,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     corrupt_library = cached.library_path
 
     start = time.perf_counter()
-    write_atomically(source_path, source)
+    write_text_atomically(source_path, source)
     library_path = _fresh_library_path(entry_dir, name)
     unit_seconds: dict[str, float] = {}
     if cold_source is None and not c_sources:
@@ -821,12 +805,12 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
         units = [(source_path, flags)]
         if cold_source is not None:
             cold_path = entry_dir / f"{cold_name}.c"
-            write_atomically(cold_path, cold_source)
+            write_text_atomically(cold_path, cold_source)
             units.append((cold_path, cold_flags))
         for file_name, text in c_sources.items():
             if os.path.basename(file_name) != file_name:
                 raise ValueError(f"c_sources: {file_name!r} must be a plain file name")
-            write_atomically(entry_dir / file_name, text)
+            write_text_atomically(entry_dir / file_name, text)
             if file_name.endswith(".c"):
                 units.append((entry_dir / file_name, flags))
         unit_seconds = compile_and_link(compiler_command, units, library_path)

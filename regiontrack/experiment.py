@@ -22,17 +22,12 @@ from . import __version__
 from .config import Config, load_config
 from .diagnosis import run_size_warnings
 from .dop853 import choose_integrator
+from .atomic import write_text_atomically
 from .metrics import compute_metrics
 from .simulation import Results, Simulator
 from .system import build
 
-__all__ = ["ExperimentOutput", "run_experiment", "write_text_atomically"]
-
-
-def write_text_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+__all__ = ["ExperimentOutput", "run_experiment"]
 
 
 @dataclass

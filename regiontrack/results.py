@@ -19,13 +19,13 @@ Files written before the schema existed (format 1) are refused with that reason.
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_path
 from .regions import COORDINATES, POSE_UNITS
 from .state import ETA, V, StateLayout
 
@@ -365,10 +365,8 @@ class Results:
         arrays["timings"] = np.array(json.dumps(self.timings))
         if self.theta_true is not None:
             arrays["theta_true"] = np.asarray(self.theta_true, dtype=float)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as fh:
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             (np.savez_compressed if compress else np.savez)(fh, **arrays)
-        os.replace(tmp, path)
         return path
 
 

@@ -11,7 +11,8 @@ import yaml
 from .. import __version__
 from ..config import load_config
 from ..diagnosis import run_size_warnings
-from ..experiment import RUN_FILES, ExperimentOutput, write_text_atomically
+from ..atomic import write_text_atomically
+from ..experiment import RUN_FILES, ExperimentOutput
 from .metrics import compute_fleet_metrics
 from .simulation import FleetSimulator
 from .system import build_fleet

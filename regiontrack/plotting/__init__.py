@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ..atomic import atomic_path  # noqa: E402
 from .regions import draw_regions, scaling_matrices  # noqa: E402
 from .scene import (instant_indices, plot_path, plot_pipe, plot_snapshot, plot_snapshots,  # noqa: E402
                     setup_axes, snapshot_name, sphere_wire, view_of_points)
@@ -133,14 +134,11 @@ def owned_files(out_dir: str | Path) -> list[Path]:
 
 def write_figure(fig, out_dir: Path, name: str, pdf: bool = False) -> list[Path]:
     """Save ``fig`` as ``out_dir/name.png`` (and ``.pdf``) atomically at 110 dpi, close it; the files written."""
-    import os
-
     written = []
     for ext in ("png", "pdf") if pdf else ("png",):
         path = Path(out_dir) / f"{name}.{ext}"
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        fig.savefig(tmp, dpi=110, format=ext)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=ext)
         written.append(path)
     plt.close(fig)
     return written

@@ -17,6 +17,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..atomic import atomic_path
 from .regions import draw_regions, scaling_matrices
 from .style import caption
 from .scene import PATH_COLOR, REGION_COLOR, _legend_handles, _static, draw_vehicle, scene_view
@@ -107,10 +108,9 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
     written = []
     if gif and frames:
         path = out_dir / "animation.gif"
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                       duration=int(round(1000 / fps)), loop=0, optimize=False)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=int(round(1000 / fps)), loop=0, optimize=False)
         written.append(path)
     if proc is not None:
         if proc.returncode != 0:

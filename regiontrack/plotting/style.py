@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import contextlib
-import os
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+from ..atomic import atomic_path  # noqa: E402
 
 __all__ = ["STYLES", "use_style", "coordinate_label", "error_label", "parameter_label", "caption", "save",
            "COORD_TEX", "VELOCITY_TEX", "FORCE_TEX"]
@@ -79,14 +80,13 @@ def save(fig, stem: Path, formats, dpi: int, title: str, results) -> list[Path]:
     written = []
     for ext in formats:
         path = stem.with_suffix(f".{ext}")
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         if ext == "pdf":
             metadata = {"Title": title, "Subject": description, "Creator": "regiontrack"}
         elif ext == "svg":
             metadata = {"Title": title, "Description": description, "Creator": "regiontrack"}
         else:
             metadata = {"Title": title, "Description": description, "Software": "regiontrack"}
-        fig.savefig(tmp, dpi=dpi, format=ext, metadata=metadata)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=ext, metadata=metadata)
         written.append(path)
     return written

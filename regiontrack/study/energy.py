@@ -543,10 +543,11 @@ def figure_savings(summary, path: Path) -> None:
 def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    from ..atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 # ----------------------------------------------------------------------------- report
@@ -560,9 +561,9 @@ def render_report(summary, meta, path: Path) -> None:
     env.filters["g"] = lambda x, digits=3: "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) \
         else f"{x:.{digits}g}"
     text = env.get_template("energy.md.j2").render(s=summary, meta=meta, labels=LABELS)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from ..atomic import write_text_atomically
+
+    write_text_atomically(path, text)
 
 
 def _pm(stat: dict, digits: int = 3, signed: bool = False) -> str:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..experiment import write_text_atomically
+from ..atomic import atomic_path, write_text_atomically
 
 __all__ = ["write_summary", "success_mask", "worst_runs"]
 
@@ -143,10 +143,9 @@ def _settle_times(frame, path: Path) -> bool:
 def _save(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    tmp.replace(path)
 
 
 def _fmt(value, spec=".2f") -> str:

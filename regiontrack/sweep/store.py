@@ -23,7 +23,7 @@ from pathlib import Path
 import yaml
 
 from ..config import ConfigError
-from ..experiment import write_text_atomically as _write_text
+from ..atomic import write_text_atomically as _write_text
 
 __all__ = ["ResultStore", "load_sweep", "read_rows"]
 
