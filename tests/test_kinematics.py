@@ -15,29 +15,12 @@ from regiontrack.kinematics import (
     rotation_matrix,
 )
 
+from oracles import rot_x as Rx, rot_y as Ry, rot_z as Rz, skew
+
 _eta = ca.SX.sym("eta", 6)
 J_FN = ca.Function("J", [_eta], [jacobian(_eta), jacobian_inverse(_eta)])
 J1_FN = ca.Function("J1", [_eta], [rotation_matrix(_eta[3], _eta[4], _eta[5])])
 J2_FN = ca.Function("J2", [_eta], [euler_rate_matrix(_eta[3], _eta[4]), euler_rate_matrix_inverse(_eta[3], _eta[4])])
-
-
-def Rx(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def Ry(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def Rz(a):
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
-def skew(w):
-    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
 
 
 def euler_zyx(R):
