@@ -31,6 +31,7 @@ from .system import System
 
 __all__ = [
     "rk4_step",
+    "rk4_update",
     "rollout_function",
     "step_watch",
     "output_function",
@@ -55,6 +56,16 @@ def state_names(system: System) -> list[str]:
 
 
 # ----------------------------------------------------------------------------- functions
+def rk4_update(f, t, x: list, h) -> list:
+    """x(t + h) by one classical RK4 step of x' = f(t, x), the state a list of blocks (casadi
+    SX or MX): ``f(t, blocks) -> their rates``; the one RK4 of the simulator and the export."""
+    k1 = f(t, x)
+    k2 = f(t + h / 2, [xi + h / 2 * ki for xi, ki in zip(x, k1)])
+    k3 = f(t + h / 2, [xi + h / 2 * ki for xi, ki in zip(x, k2)])
+    k4 = f(t + h, [xi + h * ki for xi, ki in zip(x, k3)])
+    return [xi + h / 6 * (a + 2 * b + 2 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
+
+
 def rk4_step(closed_loop: ca.Function, nx: int, n_p: int = 0) -> ca.Function:
     """One classical RK4 step of x' = closed_loop(t, x) on the augmented state [x; t].
 
@@ -66,11 +77,7 @@ def rk4_step(closed_loop: ca.Function, nx: int, n_p: int = 0) -> ca.Function:
     h = ca.MX.sym("h")
     p = [ca.MX.sym("p", n_p)] if n_p else []
     x, t = xt[:nx], xt[nx]
-    k1 = closed_loop(t, x, *p)
-    k2 = closed_loop(t + h / 2, x + h / 2 * k1, *p)
-    k3 = closed_loop(t + h / 2, x + h / 2 * k2, *p)
-    k4 = closed_loop(t + h, x + h * k3, *p)
-    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next, = rk4_update(lambda s, y: [closed_loop(s, y[0], *p)], t, [x], h)
     return ca.Function("rk4_step", [xt, h, *p], [ca.vertcat(x_next, t + h)], ["xt", "h", "p"][:2 + len(p)],
                        ["xt_next"])
 

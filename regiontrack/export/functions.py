@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..simulation import rk4_update
+
 __all__ = ["CONTROLLER", "PLANT", "PLANT_RK4", "export_functions"]
 
 #: Names of the generated C functions (and files) in the export.
@@ -37,18 +39,13 @@ def export_functions(system) -> dict[str, ca.Function]:
 
     tau, theta, h = ca.SX.sym("tau", 6), ca.SX.sym("theta", n), ca.SX.sym("h")
 
-    def f(e, w):
-        out = system.dynamics(eta=e, v=w, tau=tau, theta=theta)
-        return out["eta_dot"], out["v_dot"]
+    def f(_, state):   # tau held over the step
+        out = system.dynamics(eta=state[0], v=state[1], tau=tau, theta=theta)
+        return [out["eta_dot"], out["v_dot"]]
 
-    plant = ca.Function(PLANT, [eta, v, tau, theta], list(f(eta, v)),
+    plant = ca.Function(PLANT, [eta, v, tau, theta], f(0.0, [eta, v]),
                         ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
-    k1 = f(eta, v)
-    k2 = f(eta + h / 2 * k1[0], v + h / 2 * k1[1])
-    k3 = f(eta + h / 2 * k2[0], v + h / 2 * k2[1])
-    k4 = f(eta + h * k3[0], v + h * k3[1])
-    eta_next = eta + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-    v_next = v + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    eta_next, v_next = rk4_update(f, 0.0, [eta, v], h)
     plant_rk4 = ca.Function(PLANT_RK4, [eta, v, tau, theta, h], [eta_next, v_next],
                             ["eta", "v", "tau", "theta", "h"], ["eta_next", "v_next"])
     return {CONTROLLER: controller, PLANT: plant, PLANT_RK4: plant_rk4}
