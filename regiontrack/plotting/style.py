@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from ..atomic import atomic_path  # noqa: E402
 
-__all__ = ["STYLES", "use_style", "coordinate_label", "error_label", "parameter_label", "caption", "save",
+__all__ = ["STYLES", "use_style", "error_label", "parameter_label", "caption", "save",
            "COORD_TEX", "VELOCITY_TEX", "FORCE_TEX"]
 
 #: rcParams and resolution per style
@@ -41,10 +41,6 @@ def use_style(style: str):
         raise ValueError(f"unknown style {style!r}; use one of {', '.join(STYLES)}")
     with plt.rc_context(STYLES[style]["rc"]):
         yield STYLES[style]
-
-
-def coordinate_label(c: str) -> str:
-    return f"${COORD_TEX[c]}$"
 
 
 def error_label(c: str, unit: str) -> str:
