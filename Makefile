@@ -8,7 +8,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test install embedded-tools clean
+.PHONY: demo test lint install embedded-tools clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -28,6 +28,11 @@ embedded-tools:
 
 test: $(STAMP) embedded-tools
 	$(PY) -m pytest
+
+# ruff check (rules in pyproject.toml) and mypy on regiontrack/
+lint: $(STAMP)
+	$(VENV)/bin/ruff check regiontrack
+	$(VENV)/bin/mypy
 
 clean:
 	rm -rf $(VENV) results build
