@@ -4,7 +4,8 @@
 >>> system = rt.build(rt.load_config("configs/paper_cube.yaml"))   # doctest: +SKIP
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 from .config import Config, ConfigError, load_config
 from .results import Results, ResultsFormatError, load_results

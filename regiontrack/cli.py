@@ -173,7 +173,9 @@ def _cache(args) -> int:
 
     if args.action == "info":
         info = cache_info(args.cache_dir)
-        age = (lambda s: "-" if s is None else f"{s / 86400:.1f} days")
+        def age(seconds):
+            return "-" if seconds is None else f"{seconds / 86400:.1f} days"
+
         print(f"{info['path']}: {info['entries']} entries, {info['bytes'] / 2**20:.1f} MiB, "
               f"{info['orphans']} orphaned files; last used: newest {age(info['newest_s'])} ago, "
               f"oldest {age(info['oldest_s'])} ago")

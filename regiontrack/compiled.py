@@ -44,8 +44,9 @@ import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, NamedTuple, Sequence
+from typing import NamedTuple
 
 import casadi
 
@@ -303,7 +304,7 @@ def compiler_version(command: Sequence[str]) -> str:
                                     status.st_mtime_ns)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _compiler_version_cached(command: tuple[str, ...], size: int,
                              mtime_ns: int) -> str:
     """Run ``--version``; ``size`` and ``mtime_ns`` only key the cache."""
@@ -919,7 +920,7 @@ def prune_cache(cache_dir: str | os.PathLike | None = None, *, older_than_days: 
             shutil.rmtree(entry, ignore_errors=True)
             removed_entries += 1
             continue
-        for path in remove_orphans(entry, entry.name.rsplit("-", 1)[0]):
+        for _ in remove_orphans(entry, entry.name.rsplit("-", 1)[0]):
             removed_files += 1
     if root.is_dir():   # temporaries of killed compiles at the top level
         for path in root.glob(".*.tmp"):

@@ -63,8 +63,8 @@ NOTES = {
     "ControllerConfig.point": "how `type: point` shrinks the regions to their centres",
     "PointConfig.size": "m or rad: the shrunk region's half-width / radius",
     "PointConfig.transition": "m or rad: where the point tracker's potential turns linear",
-    "ReferenceConfig.eta_o": "six expressions of t (s) (or give waypoints): x, y, z (m, earth frame NED, z down), phi, theta, psi "
-                             "(rad); smooth over the run, pitch away from +-pi/2",
+    "ReferenceConfig.eta_o": "six expressions of t (s) (or give waypoints): x, y, z (m, earth frame NED, z down), "
+                             "phi, theta, psi (rad); smooth over the run, pitch away from +-pi/2",
     "ReferenceConfig.waypoints": "instead of eta_o: a path through poses, a natural cubic spline (C^2) in t",
     "WaypointsConfig.times": "s, strictly increasing (at least two)",
     "WaypointsConfig.poses": "one [x, y, z, phi, theta, psi] per time: m (earth frame NED) and rad",
@@ -139,7 +139,8 @@ NOTES = {
     "RigidBodyConfig.center_of_gravity": "m, r_g, body frame",
     "HydrostaticsConfig.weight": "N", "HydrostaticsConfig.buoyancy": "N",
     "HydrostaticsConfig.center_of_buoyancy": "m, r_b, body frame",
-    "ThrusterConfig.thrust_curve": "N: coefficients c_1, c_2, ... of the thrust F(u) = sum c_k u^k of the command u in [-1, 1]",
+    "ThrusterConfig.thrust_curve": "N: coefficients c_1, c_2, ... of the thrust F(u) = sum c_k u^k of the command u "
+                                   "in [-1, 1]",
     "ThrusterConfig.curve_compensated": "invert the thrust curve in the loop (else leave it uncompensated)",
     "Config.fleet": "a group of vehicles in the common region (docs/fleet.md)",
     "FleetConfig.count": "N identical vehicles", "FleetConfig.min_distance": "m, r: the pair potential acts "

@@ -9,8 +9,8 @@ All derivatives come from automatic differentiation:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -137,7 +137,8 @@ def build_control_law(
 
     J = jacobian(eta)
     J_inv = jacobian_inverse(eta)
-    reference_velocity = J_inv @ (eta_o_dot - S_inv @ S_dot @ d_eta) - gains.alpha * J_inv @ S_inv @ region_error  # (11)
+    reference_velocity = (J_inv @ (eta_o_dot - S_inv @ S_dot @ d_eta)
+                          - gains.alpha * J_inv @ S_inv @ region_error)  # (11)
     reference_acceleration = ca.jacobian(reference_velocity, eta) @ (J @ v) + ca.jacobian(reference_velocity, t)  # (12)
     sliding = v - reference_velocity                     # eq. (13)
 

@@ -176,7 +176,8 @@ def compute_metrics(config: Config, results: Results) -> dict:
         "simulated_s": float(t[-1]),
         "samples": int(len(t)),
         "entry_tolerance": results.entry_tolerance,
-        "entry_tolerance_meaning": "inside f_i when f_i <= tol * |df_i/d eta| (about tol m or rad past the boundary, in eta)",
+        "entry_tolerance_meaning": "inside f_i when f_i <= tol * |df_i/d eta| (about tol m or rad past the "
+                                   "boundary, in eta)",
         "region_functions": per_function,
         "all_inside": {"first_entry_s": all_first, "settle_s": all_settle,
                        "fraction_inside_after_entry": all_fraction},
@@ -204,8 +205,8 @@ def compute_metrics(config: Config, results: Results) -> dict:
     }
     plant = config.plant
     # projection keeps V' <= the bound of eq. (22) (with theta_d inside the box); leakage does not
-    modified = (plant.current is not None or plant.thrusters is not None or config.controller.type in ("pd", "smc", "stsmc")
-                or config.adaptation.leakage is not None)
+    modified = (plant.current is not None or plant.thrusters is not None
+                or config.controller.type in ("pd", "smc", "stsmc") or config.adaptation.leakage is not None)
     if modified:
         metrics["lyapunov"]["applicable"] = False
         metrics["lyapunov"]["note"] = ("eq. (22) does not apply to this run (current, thrusters, PD, sliding mode or "

@@ -25,8 +25,8 @@ its linearity checked (see :mod:`regiontrack.parameters`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np

@@ -9,8 +9,8 @@ be structurally zero); y0 is the part that does not depend on theta_d.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import casadi as ca
 import numpy as np

@@ -57,8 +57,8 @@ pseudo-inverse + clip (median 1e-13; tests/test_allocation.py).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import casadi as ca
 import numpy as np

@@ -103,7 +103,7 @@ def thruster_layout(groups) -> tuple[np.ndarray, np.ndarray]:
     return np.array(positions), np.array(directions)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_preset(name: str) -> Preset:
     """The preset ``name`` (a file ``regiontrack/presets/<name>.yaml``).
 

@@ -16,7 +16,7 @@ matrix is strictly diagonally dominant for increasing times).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import casadi as ca
 

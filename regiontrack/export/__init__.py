@@ -47,9 +47,21 @@ The modules, one concern each:
   :mod:`.pil`: ``regiontrack pil`` (processor-in-the-loop)
 """
 
-from .accuracy import (ETA_NAMES, M4_SELF_CHECK_TOLERANCE, TAU_NAMES, TAU_TOLERANCE, TEST_VECTOR_STATES, TRAJECTORY_POSITION_TOLERANCE,
-                       compare_tau, compare_trajectories, python_trajectory, random_states, read_csv,
-                       reference_outputs, round_states)
+from .accuracy import (
+                       ETA_NAMES,
+                       M4_SELF_CHECK_TOLERANCE,
+                       TAU_NAMES,
+                       TAU_TOLERANCE,
+                       TEST_VECTOR_STATES,
+                       TRAJECTORY_POSITION_TOLERANCE,
+                       compare_tau,
+                       compare_trajectories,
+                       python_trajectory,
+                       random_states,
+                       read_csv,
+                       reference_outputs,
+                       round_states,
+)
 from .cli import build_parser, main, run_args
 from .csource import PRECISIONS, c_comment, c_string, generate_c, silence_unused_parameters, to_single_precision
 from .documents import render_readme

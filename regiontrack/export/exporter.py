@@ -10,8 +10,16 @@ from pathlib import Path
 from ..config import Config, ConfigError, load_config
 from .accuracy import TEST_VECTOR_STATES, random_states, reference_outputs, round_states
 from .csource import PRECISIONS, check_choice, generate_c
-from .documents import TEMPLATE_DIR, TEMPLATE_FILES, about, render_readme, sim_config_header, substitute, \
-    template_values, vectors_header
+from .documents import (
+    TEMPLATE_DIR,
+    TEMPLATE_FILES,
+    about,
+    render_readme,
+    sim_config_header,
+    substitute,
+    template_values,
+    vectors_header,
+)
 from .errors import EmbeddedExportError, OutDirRefused
 from .functions import export_functions
 from .measure import measure as measure_export

@@ -8,13 +8,21 @@ import shlex
 import shutil
 import struct
 import subprocess
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
-from .accuracy import compare_tau, compare_trajectories, python_trajectory, random_states, read_csv, \
-    reference_outputs, round_states
+from .accuracy import (
+    compare_tau,
+    compare_trajectories,
+    python_trajectory,
+    random_states,
+    read_csv,
+    reference_outputs,
+    round_states,
+)
 from .errors import EmbeddedExportError
 from .functions import CONTROLLER
 from .report import ExportReport

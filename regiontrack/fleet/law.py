@@ -26,8 +26,8 @@ one forward-mode AD sweep over the whole group (``jtimes``), exact.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import casadi as ca
 import numpy as np

@@ -103,10 +103,12 @@ def fleet_summary(metrics: dict) -> str:
         lines.append(f"  {name:16s} " + (f"inside (tol {tol:g}) from {s:.2f} s" if s is not None
                                          else "not inside at the end of the run"))
     s = g["all_inside"]["settle_s"]
-    lines.append("  group: " + (f"all inside together from {s:.2f} s" if s is not None else "not all inside at the end"))
+    lines.append("  group: " + (f"all inside together from {s:.2f} s" if s is not None
+                                else "not all inside at the end"))
     if "pair_distance" in g:
         p = g["pair_distance"]
-        lines.append(f"  min pair distance {p['min_m']:.3f} m (r = {p['min_distance_m']:g} m) at t = {p['at_s']:.2f} s, "
+        lines.append(f"  min pair distance {p['min_m']:.3f} m (r = {p['min_distance_m']:g} m) "
+                     f"at t = {p['at_s']:.2f} s, "
                      f"{' and '.join(p['pair'])}; hull collisions: {g['hull_collisions']['count_pairs']} pairs")
     ly = g["lyapunov"]
     lines.append(f"  V non-increasing: {ly['non_increasing']}  (V0 {ly['V0']:.4g}, final {ly['V_final']:.4g})")

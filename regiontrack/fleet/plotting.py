@@ -15,7 +15,14 @@ import numpy as np  # noqa: E402
 from ..config import Config  # noqa: E402
 from ..metrics import pipe_clearance  # noqa: E402
 from ..plotting import (  # noqa: E402
-    _draw_regions, _finish_3d, _instant_indices, _scaling_diagonal, _sphere_wire, plot_pipe, write_figure)
+    _draw_regions,
+    _finish_3d,
+    _instant_indices,
+    _scaling_diagonal,
+    _sphere_wire,
+    plot_pipe,
+    write_figure,
+)
 from .simulation import FleetResults  # noqa: E402
 
 __all__ = ["FLEET_FIGURE_NAMES", "plot_fleet_paths", "plot_pair_distances", "plot_region_excursions",

@@ -20,11 +20,27 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from ..atomic import atomic_path  # noqa: E402
 from .regions import draw_regions, scaling_matrices  # noqa: E402
-from .scene import (instant_indices, plot_path, plot_pipe, plot_snapshot, plot_snapshots,  # noqa: E402
-                    setup_axes, snapshot_name, sphere_wire, view_of_points)
+from .scene import (  # noqa: E402
+    instant_indices,
+    plot_path,
+    plot_pipe,
+    plot_snapshot,
+    plot_snapshots,
+    setup_axes,
+    snapshot_name,
+    sphere_wire,
+    view_of_points,
+)
 from .style import caption, save, use_style  # noqa: E402
-from .timeseries import (plot_clearance, plot_distance, plot_errors, plot_forces, plot_lyapunov,  # noqa: E402
-                         plot_parameters, plot_velocities)
+from .timeseries import (  # noqa: E402
+    plot_clearance,
+    plot_distance,
+    plot_errors,
+    plot_forces,
+    plot_lyapunov,
+    plot_parameters,
+    plot_velocities,
+)
 
 __all__ = ["FIGURE_NAMES", "figure_names", "plot_run", "save_figures", "owned_files", "plot_errors",
            "plot_distance", "plot_forces", "plot_velocities", "plot_lyapunov", "plot_parameters",

@@ -19,8 +19,8 @@ import numpy as np
 
 from ..atomic import atomic_path
 from .regions import draw_regions, scaling_matrices
-from .style import caption
 from .scene import PATH_COLOR, REGION_COLOR, _legend_handles, _static, draw_vehicle, scene_view
+from .style import caption
 
 __all__ = ["animate"]
 

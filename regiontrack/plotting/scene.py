@@ -10,8 +10,8 @@ from matplotlib.patches import Patch
 
 from .regions import coordinate_bounds, draw_regions, scaling_matrices
 
-__all__ = ["instant_indices", "scene_view", "view_of_points", "sphere_wire", "plot_pipe", "setup_axes", "draw_pipe", "draw_vehicle", "draw_instant",
-           "plot_snapshot", "plot_snapshots", "plot_path", "snapshot_name"]
+__all__ = ["instant_indices", "scene_view", "view_of_points", "sphere_wire", "plot_pipe", "setup_axes", "draw_pipe",
+           "draw_vehicle", "draw_instant", "plot_snapshot", "plot_snapshots", "plot_path", "snapshot_name"]
 
 PATH_COLOR = "#1f4e9c"
 REGION_COLOR = "#d35400"

@@ -163,7 +163,8 @@ def write_summary(out_dir: Path, sweep, frame, stats: dict) -> Path:
     out_dir = Path(out_dir)
     figures = []
     if _success_by_axis(frame, _axis_columns(frame, sweep), out_dir / "success_by_axis.png"):
-        figures.append({"file": "success_by_axis.png", "title": "success rate and median settle time against each swept value"})
+        figures.append({"file": "success_by_axis.png",
+                        "title": "success rate and median settle time against each swept value"})
     if _settle_times(frame, out_dir / "settle_times.png"):
         figures.append({"file": "settle_times.png", "title": "settle times"})
     ok = success_mask(frame)
