@@ -280,13 +280,16 @@ def _dispatch(args, parser) -> int:
             system = build(config)  # the checks that need the expressions (linearity, region interior)
             for warning in plausibility_warnings(system):
                 print(f"warning: {args.config}: {warning}", file=sys.stderr)
-            if config.fleet is not None:
+            if config.fleet is not None:   # a run would integrate the group
                 from .fleet import build_fleet, packing_warnings
 
-                system = build_fleet(config)
+                group = build_fleet(config)
                 for warning in packing_warnings(config):
                     print(f"warning: {warning}", file=sys.stderr)
-            for warning in run_size_warnings(config, system):
+                size_warnings = run_size_warnings(config, group)
+            else:
+                size_warnings = run_size_warnings(config, system)
+            for warning in size_warnings:
                 print(f"warning: {args.config}: {warning}", file=sys.stderr)
             print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
                   f"integrator {config.simulation.integrator})")

@@ -46,7 +46,7 @@ import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi
 
@@ -347,7 +347,7 @@ def cache_key(source: str, compiler_command: Sequence[str], version: str,
     """
     ingredients = {
         "cache_format": CACHE_FORMAT_VERSION,
-        "casadi": casadi.__version__,
+        "casadi": casadi.CasadiMeta.version(),
         "compiler": list(compiler_command),
         "compiler_version": version,
         "flags": list(flags),
@@ -524,8 +524,8 @@ def compile_and_link(compiler_command: Sequence[str],
             if process.returncode is None:
                 process.kill()
                 process.wait()
-        for obj in objects:
-            _remove_quietly(obj)
+        for object_path in objects:
+            _remove_quietly(object_path)
     return seconds
 
 
@@ -772,7 +772,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     generate_seconds = time.perf_counter() - start
 
     compiler_command = find_compiler(compiler)
-    extra = {}
+    extra: dict[str, Any] = {}
     if cold_source is not None:
         extra.update(cold_source=cold_source, cold_flags=cold_flags)
     if c_sources:
@@ -787,7 +787,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
 
     start = time.perf_counter()
     cached = look_up_cached_library(entry_dir, name, function_names, prefixes)
-    if cached.functions is not None:
+    if cached.functions is not None and cached.library_path is not None:
         _touch(entry_dir)   # last use, for `regiontrack cache prune --older-than`
         return CompiledLibrary(
             name=name, path=cached.library_path, source_path=source_path,

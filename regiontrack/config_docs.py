@@ -221,7 +221,8 @@ def _default(field) -> str:
 
 def _models() -> list[type[BaseModel]]:
     """Every model reachable from Config, in the order met (breadth first)."""
-    order, queue = [], [schema.Config]
+    order: list[type[BaseModel]] = []
+    queue: list[type[BaseModel]] = [schema.Config]
     while queue:
         model = queue.pop(0)
         if model in order:

@@ -64,7 +64,7 @@ def blend(f: ca.SX, grad_eta: ca.SX, widths, layer: str = "inside") -> ca.SX:
     if layer not in ("inside", "outside"):
         raise ValueError(f"layer must be 'inside' or 'outside', got {layer!r}")
     w_i = smoothstep(1 + sigma if layer == "inside" else sigma)
-    outside_none = 1
+    outside_none = ca.SX(1)
     for i in range(w_i.numel()):
         outside_none = outside_none * (1 - w_i[i])
     return 1 - outside_none

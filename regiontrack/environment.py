@@ -57,15 +57,15 @@ def gauss_markov_samples(sigma: Sequence[float], time_constant: float, sample_ti
     stationary law N(0, sigma^2).  Reproducible: the same arguments give the
     same array, bit for bit (NumPy's PCG64 generator via ``default_rng(seed)``).
     """
-    sigma = np.broadcast_to(np.asarray(sigma, dtype=float), (3,))
+    std = np.broadcast_to(np.asarray(sigma, dtype=float), (3,))
     rng = np.random.default_rng(seed)
     noise = rng.standard_normal((n, 3))
     phi = np.exp(-sample_time / time_constant)
     gain = np.sqrt(1.0 - phi * phi)
     out = np.empty((n, 3))
-    out[0] = sigma * noise[0]
+    out[0] = std * noise[0]
     for k in range(1, n):
-        out[k] = phi * out[k - 1] + sigma * gain * noise[k]
+        out[k] = phi * out[k - 1] + std * gain * noise[k]
     return out
 
 

@@ -133,8 +133,9 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
     config, integrator_note = choose_integrator(config, system.closed_loop, system.x0_for(p), p)
     if integrator_note is not None:
         system = build(config)
-    for warning in run_size_warnings(config, system) if warn is not None else []:
-        warn(warning)
+    if warn is not None:
+        for warning in run_size_warnings(config, system):
+            warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _remove_leftovers(out_dir)

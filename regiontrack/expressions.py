@@ -77,6 +77,7 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
                 len(text) - len(bad),
             )
         kind = match.lastgroup
+        assert kind is not None, "every alternative of _TOKEN is a named group"
         tokens.append((kind, match.group(kind), match.start(kind)))
         pos = match.end()
     tokens.append(("end", "", len(text)))

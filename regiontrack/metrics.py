@@ -11,6 +11,7 @@ so delta is a distance in the vehicle's coordinates even when S(t) scales the re
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from .config import Config
 from .regions import COORDINATES
@@ -25,13 +26,14 @@ def region_labels(config: Config) -> list[str]:
     return [label for label, _, _ in region_functions(config)]
 
 
-def entry_times(t: np.ndarray, inside: np.ndarray) -> tuple[float | None, float | None, float | None]:
+def entry_times(t: np.ndarray, inside: npt.ArrayLike) -> tuple[float | None, float | None, float | None]:
     """(first entry, settle time, fraction of time inside after first entry) of one flag series.
 
     The settle time is the start of the final stretch inside that lasts to the
     end of the run (None if the run ends outside).
     """
     t = np.round(t, 9)   # RK4 carries t as repeated t + h: 3.9299999999996 s reads as 3.93 s
+    inside = np.asarray(inside, dtype=bool)
     if not inside.any():
         return None, None, None
     first = int(np.argmax(inside))
@@ -123,7 +125,7 @@ def energy_metrics(config: Config, results: Results, t_from: float = 0.0, tolera
                "energy_tau2": integral(np.sum(tau**2, axis=1)),
                "peak_tau": float(np.abs(tau[keep]).max()) if tk.size else 0.0}
     bounds = thruster_bounds(config)
-    if "thrust" in out and out["thrust"].shape[1]:
+    if "thrust" in out and out["thrust"].shape[1] and bounds is not None:   # (thrust is recorded with thrusters)
         f = out["thrust"]
         metrics["energy_thrust15"] = integral(np.sum(np.abs(f) ** 1.5, axis=1))
         metrics["peak_thrust"] = float(np.abs(f[keep]).max())
@@ -150,15 +152,18 @@ def compute_metrics(config: Config, results: Results) -> dict:
     t, out = results.t, results.outputs
     labels = region_labels(config)
     per_function = {}
+    inside = results.inside
+    if inside is None:
+        raise ValueError("the results have no 'inside' flags (a Results of the runner has them)")
     for i, label in enumerate(labels):
-        first, settle, fraction = entry_times(t, results.inside[:, i])
+        first, settle, fraction = entry_times(t, inside[:, i])
         per_function[label] = {
             "first_entry_s": first,
             "settle_s": settle,
             "fraction_inside_after_entry": fraction,
             "final_f": float(out["task_f"][-1, i]),
         }
-    all_first, all_settle, all_fraction = entry_times(t, results.inside.all(axis=1))
+    all_first, all_settle, all_fraction = entry_times(t, inside.all(axis=1))
     tau = out["tau"]
     V = out["V"].ravel()
     increases = np.diff(V)

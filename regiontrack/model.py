@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -106,7 +107,7 @@ class VehicleModel:
     """
 
     parameters: Mapping[str, float]
-    structure: Mapping[str, object] = field(default_factory=lambda: ODIN_STRUCTURE)
+    structure: Mapping[str, Any] = field(default_factory=lambda: ODIN_STRUCTURE)
 
     def __post_init__(self):
         self.parameters = {k: float(v) for k, v in self.parameters.items()}
@@ -236,7 +237,7 @@ def _expressions(value, names) -> ca.SX:
     return parse_expression(value, names)
 
 
-def resolve_structure(structure: Mapping[str, object]) -> dict:
+def resolve_structure(structure: Mapping[str, Any]) -> dict:
     """The structure with ODIN's lumped defaults for the parts it leaves out; checks its shape.
 
     Raises

@@ -150,7 +150,7 @@ class ThrusterModel:
         """F(u) = sum_k c_k u^k, k = 1..K (N)."""
         return sum(c * u ** (k + 1) for k, c in enumerate(self.thrust_curve))
 
-    def curve_command(self, f) -> ca.SX:
+    def curve_command(self, f) -> ca.SX | ca.DM:
         """The normalised command u for a thrust f: F^-1(f) by bisection (compensated) or the
         linear guess f / F(+-1) (uncompensated)."""
         top, bottom = self.curve(1.0), self.curve(-1.0)
@@ -173,12 +173,12 @@ class ThrusterModel:
     @property
     def lower(self) -> np.ndarray:
         """-reverse_limit (N)."""
-        return -self.reverse_limit
+        return -np.asarray(self.reverse_limit, dtype=float)
 
     @property
     def upper(self) -> np.ndarray:
         """limit (N)."""
-        return self.limit
+        return np.asarray(self.limit, dtype=float)
 
     @property
     def n_states(self) -> int:
@@ -232,4 +232,6 @@ class ThrusterModel:
 
     def lag_rate(self, f, f_command) -> ca.SX:
         """f' = (f_cmd - f) / T."""
+        if self.time_constant is None:
+            raise ValueError("these thrusters have no lag (time_constant is None)")
         return (f_command - f) / float(self.time_constant)

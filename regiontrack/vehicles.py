@@ -93,7 +93,8 @@ def _number(value) -> float:
 def thruster_layout(groups) -> tuple[np.ndarray, np.ndarray]:
     """(positions, directions), n x 3, of groups {r0, d0, alpha, beta}: r_j = R_z(alpha_j) r0,
     d_j = R_z(beta_j) d0 (the form in which the BlueROV2 Heavy geometry is published)."""
-    positions, directions = [], []
+    positions: list[np.ndarray] = []
+    directions: list[np.ndarray] = []
     for group in groups:
         r0, d0 = np.array([_number(x) for x in group["r0"]]), np.array([_number(x) for x in group["d0"]])
         for alpha, beta in zip(group["alpha"], group["beta"], strict=True):

@@ -36,13 +36,13 @@ def _knot_curvatures(times: Sequence, values: Sequence) -> list:
     lower = [h[k - 1] for k in range(1, n)]
     upper = [h[k] for k in range(1, n)]
     m = n - 1
-    c, d = [None] * m, [None] * m      # forward sweep
+    c, d = [0.0] * m, [0.0] * m        # forward sweep
     c[0], d[0] = upper[0] / diag[0], rhs[0] / diag[0]
     for i in range(1, m):
         denom = diag[i] - lower[i] * c[i - 1]
         c[i] = upper[i] / denom
         d[i] = (rhs[i] - lower[i] * d[i - 1]) / denom
-    inner = [None] * m                 # back substitution
+    inner = [0.0] * m                  # back substitution
     inner[-1] = d[-1]
     for i in range(m - 2, -1, -1):
         inner[i] = d[i] - c[i] * inner[i + 1]

@@ -4,7 +4,8 @@ the translation of a pydantic ``ValidationError`` into (key path, reason) pairs.
 from __future__ import annotations
 
 import re
-from typing import NamedTuple
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
 
 from pydantic import ValidationError
 
@@ -50,7 +51,7 @@ def _is_union_tag(item) -> bool:
     return isinstance(item, str) and (item in ("float", "str") or "[" in item or item.startswith("constrained-"))
 
 
-def _union_noise(errors: list[dict]) -> set[int]:
+def _union_noise(errors: Sequence[Mapping[str, Any]]) -> set[int]:
     """Indices of 'wrong type' errors from a union member when another member of the same
     union reports a specific problem (e.g. kp: [700, -1] is not 'a valid number', but its
     [1] must be > 0: only the second is worth reporting)."""
@@ -109,7 +110,7 @@ def _plain(path: str, message: str) -> Problem:
     return Problem(path, message)
 
 
-def _message(item: dict) -> str:
+def _message(item: Mapping[str, Any]) -> str:
     """pydantic's message for one error, in the config's words."""
     message = item["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):

@@ -15,6 +15,11 @@ from .fields import Expression, FiniteFloat, _check_expression, _entries, _evalu
 __all__ = ["WaypointsConfig", "ReferenceConfig", "InitialStateConfig"]
 
 
+def _ones(n: int) -> list[Expression]:
+    """S(t) = I: n diagonal entries 1 (the default scaling)."""
+    return [1.0] * n
+
+
 class WaypointsConfig(_Strict):
     """A path through poses at given times, eta_o(t) a natural cubic spline (C^2), see
     :mod:`regiontrack.waypoints`; before the first and after the last time it continues
@@ -44,7 +49,7 @@ class ReferenceConfig(_Strict):
 
     eta_o: list[Expression] | None = None
     waypoints: WaypointsConfig | None = None
-    scaling: list[Expression] | list[list[Expression]] = Field(default_factory=lambda: [1.0] * 6)
+    scaling: list[Expression] | list[list[Expression]] = Field(default_factory=lambda: _ones(6))
 
     @model_validator(mode="after")
     def _one_form(self):

@@ -18,13 +18,18 @@ __all__ = ["RigidBodyConfig", "HydrostaticsConfig", "StructureConfig", "VehicleC
            "LeakageConfig", "AdaptationConfig"]
 
 
+def _expressions(values) -> list[Expression]:
+    """A new list of expressions (numbers or strings), for a default."""
+    return list(values)
+
+
 class RigidBodyConfig(_Strict):
     """General form: the rigid body (expressions of the vehicle parameters, SI)."""
 
     mass: Expression                                            # kg
     #: kg m^2 about the body origin: 3 diagonal entries, or a symmetric 3x3 matrix
     inertia: list[Expression] | list[list[Expression]]
-    center_of_gravity: list[Expression] = Field(default_factory=lambda: [0.0, 0.0, 0.0])   # m, r_g
+    center_of_gravity: list[Expression] = Field(default_factory=lambda: _expressions([0.0, 0.0, 0.0]))   # m, r_g
 
 
 class HydrostaticsConfig(_Strict):
@@ -33,7 +38,7 @@ class HydrostaticsConfig(_Strict):
 
     weight: Expression
     buoyancy: Expression
-    center_of_buoyancy: list[Expression] = Field(default_factory=lambda: [0.0, 0.0, 0.0])
+    center_of_buoyancy: list[Expression] = Field(default_factory=lambda: _expressions([0.0, 0.0, 0.0]))
 
 
 class StructureConfig(_Strict):
@@ -46,8 +51,9 @@ class StructureConfig(_Strict):
     """
 
     mass: list[Expression] | None = None
-    linear_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["linear_damping"]))
-    quadratic_damping: list[Expression] = Field(default_factory=lambda: list(ODIN_STRUCTURE["quadratic_damping"]))
+    linear_damping: list[Expression] = Field(default_factory=lambda: _expressions(ODIN_STRUCTURE["linear_damping"]))
+    quadratic_damping: list[Expression] = Field(
+        default_factory=lambda: _expressions(ODIN_STRUCTURE["quadratic_damping"]))
     restoring: list[Expression] | None = None
     rigid_body: RigidBodyConfig | None = None
     added_mass: list[Expression] | None = None       # kg, kg m^2: positive magnitudes (-X_udot, ...)

@@ -31,8 +31,9 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
 
     config = load_config(config)
     system = build_fleet(config)
-    for warning in run_size_warnings(config, system) if warn is not None else []:
-        warn(warning)
+    if warn is not None:
+        for warning in run_size_warnings(config, system):
+            warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in list(RUN_FILES) + [f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")]:

@@ -37,6 +37,8 @@ def _random(n: int, extent: float, min_distance: float, seed: int) -> np.ndarray
 def initial_positions(cfg: Config) -> np.ndarray:
     """(N, 3) earth-frame start positions: per-vehicle eta wins, else the layout."""
     fleet = cfg.fleet
+    if fleet is None:
+        raise ValueError("initial_positions needs a config with a fleet block")
     n = fleet.size
     center = np.asarray(fleet.initial.center if fleet.initial.center is not None
                         else cfg.initial_state.eta_values()[:3], dtype=float)

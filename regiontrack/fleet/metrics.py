@@ -34,10 +34,12 @@ def compute_fleet_metrics(config: Config, results: FleetResults, weight: float =
     ``weight`` is gamma/alpha (the weight of dRho_i next to dXi_i, eq. G5).
     """
     t, out = results.t, results.outputs
-    fleet = config.fleet
+    fleet, inside, hull_radii = config.fleet, results.inside, results.hull_radii
+    if fleet is None or inside is None or hull_radii is None:
+        raise ValueError("fleet metrics need a config with a fleet block and a fleet run's results")
     names = results.vehicle_names
     vehicles = {name: _per_vehicle(config, results, i) for i, name in enumerate(names)}
-    first, settle, fraction = entry_times(t, results.inside.all(axis=1))
+    first, settle, fraction = entry_times(t, inside.all(axis=1))
     lyapunov = compute_metrics(config, results.vehicle(0))["lyapunov"]   # V is the group's
     # V(t_k) - V(0) against the integral of the right side of (G8): the identity along the run
     V, V_dot = out["V"].ravel(), out["V_dot_bound"].ravel()
@@ -61,7 +63,7 @@ def compute_fleet_metrics(config: Config, results: FleetResults, weight: float =
     if distance.size and distance.shape[1]:
         k, p = np.unravel_index(int(np.argmin(distance)), distance.shape)
         i, j = results.pairs[p]
-        contact = np.array([results.hull_radii[a] + results.hull_radii[b] for a, b in results.pairs])
+        contact = np.array([hull_radii[a] + hull_radii[b] for a, b in results.pairs])
         touching = distance < contact
         below = (distance < fleet.min_distance).any(axis=1).astype(float)
         group["pair_distance"] = {

@@ -32,6 +32,13 @@ __all__ = ["FLEET_FIGURE_NAMES", "plot_fleet_paths", "plot_pair_distances", "plo
 FLEET_FIGURE_NAMES = ("fleet_paths", "fleet_pairs", "fleet_region", "fleet_lyapunov", "fleet_pipe")
 
 
+def _hull_radii(results: FleetResults) -> np.ndarray:
+    """Each vehicle's hull radius (m); a fleet run's results always carry them."""
+    if results.hull_radii is None:
+        raise ValueError("fleet figures need the hull radii of a fleet run's results")
+    return results.hull_radii
+
+
 def _colors(n: int):
     return plt.cm.tab10(np.arange(n) % 10)
 
@@ -51,7 +58,7 @@ def plot_fleet_paths(config: Config, results: FleetResults):
     for shade, k in zip(shades, instants):
         _draw_regions(ax, config, eta_o[k], S[k], shade)
         for i in range(results.count):
-            _sphere_wire(ax, eta[k, i, :3], results.hull_radii[i], color=colors[i], lw=0.3, alpha=0.6)
+            _sphere_wire(ax, eta[k, i, :3], _hull_radii(results)[i], color=colors[i], lw=0.3, alpha=0.6)
         ax.text(*eta_o[k, :3], f"t = {t[k]:.0f} s", fontsize=7)
     _finish_3d(ax, eta.reshape(-1, 6), eta_o)
     ax.legend(fontsize=7, ncol=2)
@@ -66,9 +73,11 @@ def plot_pair_distances(config: Config, results: FleetResults):
     fig, ax = plt.subplots(figsize=(9, 4.5))
     ax.plot(t, d, color="0.7", lw=0.6)
     ax.plot(t, d.min(axis=1), "b", lw=1.5, label="minimum over pairs")
+    if config.fleet is None:
+        raise ValueError("plot_pair_distances needs a config with a fleet block")
     r = config.fleet.min_distance
     ax.axhline(r, color="g", ls="--", label=f"r = {r:g} m (pair potential)")
-    contact = min(results.hull_radii[i] + results.hull_radii[j] for i, j in results.pairs)
+    contact = min(_hull_radii(results)[i] + _hull_radii(results)[j] for i, j in results.pairs)
     ax.axhline(contact, color="r", ls="-", lw=1, label=f"hull contact {contact:.2f} m")
     ax.set_ylim(0, max(2.5 * r, float(np.percentile(d, 50))))
     ax.set_xlabel("t [s]")
@@ -135,12 +144,15 @@ def plot_fleet_pipe(config: Config, results: FleetResults):
     worst = np.inf
     for i in range(results.count):
         eta = results.eta[:, i]
-        clearance = pipe_clearance(config, eta) + config.vehicle.hull_radius - results.hull_radii[i]
+        wall = pipe_clearance(config, eta)
+        if wall is None:
+            raise ValueError("plot_fleet_pipe needs a config with a pipe")
+        clearance = wall + config.vehicle.hull_radius - _hull_radii(results)[i]
         worst = min(worst, float(clearance.min()))
         if i:
             ax3d.plot(*eta[:, :3].T, color=colors[i], lw=1.0, label=results.vehicle_names[i])
             for k in _instant_indices(config, results.t):
-                _sphere_wire(ax3d, eta[k, :3], results.hull_radii[i], color=colors[i], lw=0.3, alpha=0.5)
+                _sphere_wire(ax3d, eta[k, :3], _hull_radii(results)[i], color=colors[i], lw=0.3, alpha=0.5)
             ax2.plot(results.t, clearance, color=colors[i], lw=1, label=results.vehicle_names[i])
     ax3d.legend(fontsize=7, ncol=2)
     ax3d.set_title(f"pipe, region and {results.count} vehicles")

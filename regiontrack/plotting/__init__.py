@@ -11,6 +11,8 @@ with its config, so it can be re-rendered from a saved run:
 
 from __future__ import annotations
 
+import functools
+
 from pathlib import Path
 
 import matplotlib
@@ -76,7 +78,7 @@ def _figures(results, z_up: bool) -> dict:
         "snapshots": (lambda: plot_snapshots(results, z_up), "vehicle and region at the configured instants"),
     }
     for k in instant_indices(results.config, results.t):
-        figures[snapshot_name(results.t[k])] = (lambda k=k: plot_snapshot(results, k, z_up),
+        figures[snapshot_name(results.t[k])] = (functools.partial(plot_snapshot, results, k, z_up),
                                                 f"vehicle and region at t = {results.t[k]:g} s")
     if config.pipe is not None:
         figures["pipe"] = (lambda: plot_pipe(config, results), "pipe, region and vehicle; hull clearance")

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 import numpy as np
 
 from ..atomic import atomic_path
@@ -65,14 +66,17 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
     clock = fig.text(0.03, 0.93, "", fontsize="medium", family="monospace", gid="clock", animated=True)
     # the view never changes, so the axes, labels, legend and pipe are rendered once and each frame
     # only draws what moves on top of that background (tick labels are most of a 3-D frame's cost)
-    fig.canvas.draw()
-    background = fig.canvas.copy_from_bbox(fig.bbox)
-    width, height = fig.canvas.get_width_height()
+    canvas = fig.canvas
+    if not isinstance(canvas, FigureCanvasAgg):   # every raster backend (agg, TkAgg, QtAgg, macosx) is one
+        raise RuntimeError(f"the animation needs an Agg-based matplotlib backend, not {type(canvas).__name__}")
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    width, height = canvas.get_width_height()
     w2, h2 = width - width % 2, height - height % 2      # even sizes for yuv420p
 
     tmp_mp4 = out_dir / f".animation.mp4.{os.getpid()}.tmp"
     proc = None
-    if mp4:
+    if mp4 and ffmpeg is not None:
         proc = subprocess.Popen([ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgba",
                                  "-s", f"{w2}x{h2}", "-r", f"{fps:g}", "-i", "-", "-pix_fmt", "yuv420p",
                                  "-vcodec", "libx264", "-f", "mp4", str(tmp_mp4)], stdin=subprocess.PIPE)
@@ -83,7 +87,7 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
         for i, k in enumerate(ks):
             for artist in dynamic:
                 artist.remove()
-            fig.canvas.restore_region(background)
+            canvas.restore_region(background)
             path_line.set_data_3d(eta[:k + 1, 0], eta[:k + 1, 1], eta[:k + 1, 2])
             dynamic = draw_regions(ax, results.config, results.outputs["eta_o"][k], S_all[i], view, REGION_COLOR)
             dynamic += draw_vehicle(ax, eta[k], radius)
@@ -93,16 +97,16 @@ def animate(results, out_dir: str | Path, fps: float = 10.0, z_up: bool = False,
                 ax.draw_artist(artist)
             clock.set_text(f"t = {t[k]:6.2f} s")
             fig.draw_artist(clock)
-            rgba = np.asarray(fig.canvas.buffer_rgba())[:h2, :w2]
+            rgba = np.asarray(canvas.buffer_rgba())[:h2, :w2]
             if gif:
                 frames.append(Image.fromarray(rgba[..., :3]).quantize(colors=96, method=Image.Quantize.FASTOCTREE))
-            if proc is not None:
+            if proc is not None and proc.stdin is not None:
                 proc.stdin.write(np.ascontiguousarray(rgba).tobytes())
             bar.update(1)
     finally:
         bar.close()
         plt.close(fig)
-        if proc is not None:
+        if proc is not None and proc.stdin is not None:
             proc.stdin.close()
             proc.wait()
     written = []

@@ -68,10 +68,10 @@ def scene_view(results, margin: float | None = None) -> tuple[np.ndarray, np.nda
         r = pipe.large_diameter / 2
         y, z = pipe.center
         pts.append(np.array([[pipe.x_start, y - r, z - r], [pipe.x_end, y + r, z + r]]))
-    pts = np.vstack(pts)
-    span = np.ptp(pts[np.all(np.isfinite(pts), axis=1)], axis=0)
+    points = np.vstack(pts)
+    span = np.ptp(points[np.all(np.isfinite(points), axis=1)], axis=0)
     pad = margin if margin is not None else max(config.vehicle.hull_radius * 1.5, 0.08 * span.max())
-    return view_of_points(pts, pad)
+    return view_of_points(points, pad)
 
 
 def setup_axes(ax, view, z_up: bool) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -16,7 +17,7 @@ __all__ = ["STYLES", "use_style", "error_label", "parameter_label", "caption", "
            "COORD_TEX", "VELOCITY_TEX", "FORCE_TEX"]
 
 #: rcParams and resolution per style
-STYLES = {
+STYLES: dict[str, dict[str, Any]] = {
     "screen": {"dpi": 110, "rc": {"font.size": 10, "axes.titlesize": 11, "legend.fontsize": 9,
                                   "axes.grid": True, "grid.alpha": 0.3, "lines.linewidth": 1.4,
                                   "mathtext.fontset": "dejavusans"}},

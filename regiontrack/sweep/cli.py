@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 __all__ = ["add_parser", "run_args", "validate"]
 
@@ -52,7 +53,7 @@ def run_args(args) -> int:
                        map_mode=args.map, save_trajectories=args.save_trajectories, decimate=args.decimate,
                        cache_dir=args.cache_dir, progress=False if args.quiet else None)
     s = result.stats
-    frame = result.frame
+    frame: Any = result.frame   # a pandas DataFrame (pandas has no type information here)
     if not args.quiet:
         counts = ", ".join(f"{n} {k}" for k, n in frame["status"].value_counts().items()) if len(frame) else "none"
         print(f"sweep {sweep.name}: {s['runs_done']} runs in {s['wall_s']:.1f} s ({s['runs_per_s']} runs/s, "

@@ -82,7 +82,7 @@ def _success_by_axis(frame, columns, path: Path) -> bool:
             which = np.clip(np.digitize(x, edges[1:-1]), 0, 9)
             rate = [ok[which == b].mean() if np.any(which == b) else np.nan for b in range(10)]
             count = [int(np.sum(which == b)) for b in range(10)]
-            centres = 0.5 * (edges[1:] + edges[:-1])
+            centres: np.ndarray = 0.5 * (edges[1:] + edges[:-1])
             members = [which == b for b in range(10)]
             ax.bar(centres, np.array(rate) * 100, width=0.9 * (edges[1] - edges[0]), color="tab:blue")
             for c, r, k in zip(centres, rate, count):
