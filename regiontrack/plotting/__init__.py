@@ -12,7 +12,6 @@ with its config, so it can be re-rendered from a saved run:
 from __future__ import annotations
 
 import functools
-
 from pathlib import Path
 
 import matplotlib

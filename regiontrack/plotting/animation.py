@@ -15,8 +15,8 @@ import sys
 from pathlib import Path
 
 import matplotlib.pyplot as plt
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from ..atomic import atomic_path
 from .regions import draw_regions, scaling_matrices
