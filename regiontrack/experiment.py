@@ -19,10 +19,10 @@ from pathlib import Path
 import yaml
 
 from . import __version__
+from .atomic import write_text_atomically
 from .config import Config, load_config
 from .diagnosis import run_size_warnings
 from .dop853 import choose_integrator
-from .atomic import write_text_atomically
 from .metrics import compute_metrics
 from .simulation import Results, Simulator
 from .system import build

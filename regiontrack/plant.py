@@ -101,6 +101,8 @@ def _thrusters(tc) -> ThrusterModel:
 
 def _current_model(cfg: Config) -> CurrentModel:
     cc = cfg.plant.current
+    if cc is None:
+        raise ValueError("_current_model needs a config with plant.current")
     gm = None
     if cc.gauss_markov is not None:
         g = cc.gauss_markov

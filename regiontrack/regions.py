@@ -10,8 +10,9 @@ intersection of all of them.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import ClassVar, Sequence
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -104,7 +105,7 @@ class Region:
 
     #: the config's ``type`` of this region (``regions[i].type``)
     kind: ClassVar[str]
-    kp: list[float]
+    kp: float | Sequence[float]   # one gain per function, or one for all (each type says which)
     potential_limit: float | None = None
 
     def functions(self, d: ca.SX) -> list[ca.SX]:  # pragma: no cover - interface
@@ -122,11 +123,11 @@ class Region:
         """(coordinate, lower, upper) of dEtaS the region confines on its own (+-inf: one-sided)."""
         return []
 
-    def leaves(self) -> list["Region"]:
+    def leaves(self) -> list[Region]:
         """The regions this one is made of (itself unless it is an intersection)."""
         return [self]
 
-    def point(self, size: float, transition: float, limit: float | None = None) -> "Region":
+    def point(self, size: float, transition: float, limit: float | None = None) -> Region:
         """The point tracker's region: this one shrunk to its centre (see :mod:`regiontrack.baselines`).
 
         Its functions keep their shape at size ``size`` (eps); the potential turns linear at
@@ -141,14 +142,15 @@ class Region:
         eps, delta = float(size), float(transition)
         return self._shrunk(eps, delta, limit, (eps + delta) ** 2 - eps**2)
 
-    def _shrunk(self, eps: float, delta: float, limit: float, box_limit: float) -> "Region":
+    def _shrunk(self, eps: float, delta: float, limit: float, box_limit: float) -> Region:
         """f' = |d - c|^2 - eps^2 with L' = box_limit and kp' = kp L / L' (overridden where it differs)."""
         raise ShrinkError("", f"controller.type point cannot shrink a {self.kind.replace('_', '-')} to a point "
                               "(it has no centre); use a box, sphere, ellipsoid, cylinder or depth band")
 
     def gains(self) -> list[float]:
         """k_pi of each function, in the order of :meth:`functions`."""
-        return list(self.kp)
+        kp = self.kp
+        return [float(kp)] if isinstance(kp, (int, float)) else list(kp)
 
     def limits(self) -> list[float]:
         """The potential limit of each function (inf: the paper's quadratic potential)."""

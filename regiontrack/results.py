@@ -22,12 +22,16 @@ import json
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .atomic import atomic_path
 from .regions import COORDINATES, POSE_UNITS
-from .state import ETA, V, StateLayout
+from .state import ETA, StateLayout, V
+
+if TYPE_CHECKING:   # (config imports nothing from here; the annotation only)
+    from .config import Config
 
 __all__ = ["Results", "ResultsFormatError", "load_results", "FORMAT_VERSION", "region_functions"]
 
@@ -90,7 +94,7 @@ def region_functions(config) -> list[tuple[str, str, str]]:
     return [label for i, r in enumerate(config.regions) for label in r.to_region().labels(f"regions[{i}]")]
 
 
-def _schema(results: "Results") -> dict:
+def _schema(results: Results) -> dict:
     """names, units and meaning of every array of :meth:`Results.arrays`."""
     arrays = {}
     config = results.config
@@ -171,7 +175,7 @@ class Results:
     entry_tolerance: float = 0.0
     #: dop853/auto: steps per method, switch times and reasons (metrics.json "integrator")
     integrator_log: dict = field(default_factory=dict)
-    config: object | None = None         # the resolved Config
+    config: Config | None = None         # the resolved Config
     theta_true: np.ndarray | None = None
     saved_metrics: dict | None = field(default=None, repr=False)
 
@@ -256,10 +260,10 @@ class Results:
     def _array(self, name: str) -> np.ndarray:
         if name in ("t", "eta", "v", "theta_hat", "extra_states"):
             return getattr(self, name)
-        if name == "inside_each":
-            return self.inside
-        if name == "inside":
-            return self.inside.all(axis=1)
+        if name in ("inside_each", "inside"):
+            if self.inside is None:
+                raise KeyError(f"{name}: these results have no 'inside' flags")
+            return self.inside if name == "inside_each" else np.all(self.inside, axis=1)
         return self.outputs[name]
 
     def signal(self, name: str) -> np.ndarray:
@@ -295,11 +299,13 @@ class Results:
         if what == "distance":
             return self.outputs["task_f"][:, i] / np.maximum(self.outputs["task_grad_norm"][:, i], 1e-300)
         if what == "inside":
+            if self.inside is None:
+                raise KeyError("inside: these results have no 'inside' flags")
             return self.inside[:, i]
         raise ValueError(f"what must be f, grad_norm, distance or inside, not {what!r}")
 
     # -- slicing and export
-    def between(self, t_start: float, t_end: float) -> "Results":
+    def between(self, t_start: float, t_end: float) -> Results:
         """The samples with t_start <= t <= t_end (metrics are recomputed for the slice)."""
         keep = (self.t >= t_start - 1e-9) & (self.t <= t_end + 1e-9)
         if not keep.any():
@@ -337,8 +343,8 @@ class Results:
         return path
 
     # -- saving
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The arrays of ``results.npz`` (without the schema and the config)."""
+    def arrays(self) -> dict[str, np.ndarray | None]:
+        """The arrays of ``results.npz`` (without the schema and the config); None: not recorded."""
         out = {"t": self.t, "eta": self.eta, "v": self.v, "theta_hat": self.theta_hat}
         if self.extra_states.shape[1]:
             out["extra_states"] = self.extra_states
@@ -366,7 +372,8 @@ class Results:
         if self.theta_true is not None:
             arrays["theta_true"] = np.asarray(self.theta_true, dtype=float)
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            (np.savez_compressed if compress else np.savez)(fh, **arrays)
+            # numpy's stubs check **kwds against savez's own allow_pickle: bool; these are arrays by name
+            (np.savez_compressed if compress else np.savez)(fh, **arrays)  # type: ignore[arg-type]
         return path
 
 

@@ -168,6 +168,8 @@ def output_function(system: System) -> ca.Function:
               lyap["V_dot_bound"], mon["pitch_margin"]]
     # the config's own regions (for controller.type point the controller's f is the shrunk region's),
     # with |df/d eta|, from which "inside" is judged in world units
+    if system.task_region is None or system.lyapunov_terms is None:
+        raise ValueError("output_function needs a built System (task_region and lyapunov_terms)")
     task = system.task_region(t=t, eta=eta, **pk)
     names += ["task_f", "task_grad_norm"]
     values += [task["f"], task["grad_norm"]]
@@ -216,7 +218,9 @@ class Simulator:
             self.steps_per_sample = int(round(self.sim.output_step / self.sim.step))
         else:
             self.steps_per_sample = 1
-        self.samples_per_chunk = max(1, int(round(self.sim.chunk / self.sim.output_step)))
+        chunk = self.sim.chunk
+        assert chunk is not None, "SimulationConfig fills in the chunk"
+        self.samples_per_chunk = max(1, int(round(chunk / self.sim.output_step)))
         self.library: CompiledLibrary | None = None
         law = system.law
         # eta_o at a chunk's sample times, for the position sanity check (cheap, in the VM)
@@ -251,8 +255,9 @@ class Simulator:
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
         p = [ca.MX.sym("p", system.n_p)] if _n_p(system) else []
-        return [ca.Function("outputs_chunk", [t, x, *p], mapped(t, x, *p), ["t", "x", "p"][:2 + len(p)],
-                            outputs.name_out())]
+        # the stubs match casadi.Function's MX overload only for a plain list[MX], not [t, x, *p]
+        return [ca.Function("outputs_chunk", [t, x, *p], mapped(t, x, *p),  # type: ignore[list-item, arg-type]
+                            ["t", "x", "p"][:2 + len(p)], outputs.name_out())]
 
     def functions(self) -> list[ca.Function]:
         """The functions compiled for this run: only what the run calls in C."""
@@ -311,7 +316,7 @@ class Simulator:
             while done < n_samples_total:
                 if interrupt.requested:
                     raise KeyboardInterrupt
-                self._step_watch = None
+                self._step_watch: np.ndarray | None = None
                 try:
                     chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
                 except IntegrationStopped as stop:              # inside a chunk (DOP853's per-step checks)
@@ -339,6 +344,7 @@ class Simulator:
                 bad_row, reason = self._first_divergent(chunk, previous_pitch=xt[4])
                 step_row, step_reason = self._first_failed_step(take) if self.sim.integrator == "rk4" else (None, "")
                 if step_row is not None and (bad_row is None or step_row <= bad_row):
+                    assert self._step_watch is not None, "a failed step was read from the step watch"
                     bad_row, t_fail = step_row, float(self._step_watch[step_row, 0])
                     message = f"simulation diverged {step_reason}"
                 elif bad_row is not None:
@@ -408,6 +414,8 @@ class Simulator:
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
         if getattr(self, "_rollout", None) is None:
+            if self.library is None:
+                raise RuntimeError("the library is not compiled yet")
             self._rollout = ZeroCopyCall(self.library["rollout_chunk"])
         XT, watch = self._rollout(xt, self.sim.step, *self._p_args())
         self._step_watch = watch.copy()
@@ -561,9 +569,9 @@ class ZeroCopyCall:
         self.inputs = [np.zeros(function.sparsity_in(i).shape[::-1]) for i in range(function.n_in())]
         self.outputs = [np.zeros(function.sparsity_out(i).shape[::-1]) for i in range(function.n_out())]
         for i, a in enumerate(self.inputs):
-            self.buffer.set_arg(i, memoryview(a))
+            self.buffer.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]  # stubs: the C++ (ptr, size)
         for i, a in enumerate(self.outputs):
-            self.buffer.set_res(i, memoryview(a))
+            self.buffer.set_res(i, memoryview(a))  # type: ignore[call-arg, arg-type]  # stubs: the C++ (ptr, size)
 
     def __call__(self, *args) -> list[np.ndarray]:
         """The outputs, as views into reused arrays (copy them to keep them)."""

@@ -7,8 +7,11 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator, model_validator
 
 from .. import regions as rg
-from ..regions import COORDINATES
 from .fields import MAX_REGIONS, Coordinate, FiniteFloat, PositiveFloat, _Strict
+
+#: the coordinates a region constrains by default: all six (box; regions.COORDINATES), the position (sphere, ellipsoid)
+ALL_COORDINATES: tuple[Coordinate, ...] = ("x", "y", "z", "phi", "theta", "psi")
+POSITION: tuple[Coordinate, ...] = ("x", "y", "z")
 
 __all__ = ["BoxConfig", "SphereConfig", "EllipsoidConfig", "CylinderConfig", "DepthBandConfig", "HalfSpaceConfig",
            "IntersectionConfig", "RegionConfig", "REGION_TYPES"]
@@ -32,7 +35,7 @@ class BoxConfig(_RegionBase):
     """(d_j - c_j)^2 <= b_j^2 for each listed coordinate (one region function each)."""
 
     type: Literal["box"]
-    coordinates: list[Coordinate] = Field(default_factory=lambda: list(COORDINATES))
+    coordinates: list[Coordinate] = Field(default_factory=lambda: list(ALL_COORDINATES))
     half_widths: list[PositiveFloat]
     kp: PositiveFloat | list[PositiveFloat]
     center: list[FiniteFloat] | None = None
@@ -58,7 +61,7 @@ class SphereConfig(_RegionBase):
     type: Literal["sphere"]
     radius: PositiveFloat
     kp: PositiveFloat
-    coordinates: list[Coordinate] = Field(default_factory=lambda: ["x", "y", "z"])
+    coordinates: list[Coordinate] = Field(default_factory=lambda: list(POSITION))
     center: list[FiniteFloat] | None = None
 
     def _shape(self):
@@ -69,7 +72,7 @@ class EllipsoidConfig(_RegionBase):
     type: Literal["ellipsoid"]
     semi_axes: list[PositiveFloat]
     kp: PositiveFloat
-    coordinates: list[Coordinate] = Field(default_factory=lambda: ["x", "y", "z"])
+    coordinates: list[Coordinate] = Field(default_factory=lambda: list(POSITION))
     center: list[FiniteFloat] | None = None
 
     @model_validator(mode="after")

@@ -6,13 +6,15 @@ README quotes them (through export.json).
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from ..state import V
 
-__all__ = ["ETA_NAMES", "TAU_NAMES", "TAU_TOLERANCE", "TRAJECTORY_POSITION_TOLERANCE", "M4_SELF_CHECK_TOLERANCE", "TEST_VECTOR_STATES",
+__all__ = ["ETA_NAMES", "TAU_NAMES", "TAU_TOLERANCE", "TRAJECTORY_POSITION_TOLERANCE", "M4_SELF_CHECK_TOLERANCE",
+           "TEST_VECTOR_STATES",
            "random_states", "round_states", "reference_outputs", "compare_tau", "compare_trajectories",
            "read_csv", "python_trajectory"]
 

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import casadi as ca
 import jinja2
@@ -113,7 +114,7 @@ def about(system, cfg, rt_version: str) -> dict[str, Any]:
     return {
         "description": cfg.description,
         "rt_version": rt_version,
-        "casadi_version": ca.__version__,
+        "casadi_version": ca.CasadiMeta.version(),
         "step": float(cfg.simulation.step),
         "duration": float(cfg.simulation.duration),
         "parameters": parameter_table(system),
@@ -132,7 +133,7 @@ def template_values(system, cfg, precision: str, target: str, work, rt_version: 
     c, p, r = work[CONTROLLER], work[PLANT], work[PLANT_RK4]
     return {
         "RT_VERSION": rt_version,
-        "CASADI_VERSION": ca.__version__,
+        "CASADI_VERSION": ca.CasadiMeta.version(),
         "CONFIG_NAME": re.sub(r"[^A-Za-z0-9_]", "_", cfg.name),
         "PRECISION": precision,
         "REAL_TYPE": precision,
@@ -160,7 +161,8 @@ def sim_config_header(system, cfg, precision: str, rt_version: str) -> str:
     return render_template("sim_config.h.j2", {
         "config_name": cfg.name, "rt_version": rt_version, "precision": precision,
         "duration": sim.duration, "step": sim.step, "output_step": sim.output_step,
-        "samples": int(round(sim.duration / sim.output_step)), "steps_per_sample": int(round(sim.output_step / sim.step)),
+        "samples": int(round(sim.duration / sim.output_step)),
+        "steps_per_sample": int(round(sim.output_step / sim.step)),
         "max_speed": float(sim.sanity.max_speed), "max_parameter": float(sim.sanity.max_parameter),
         "min_cos_pitch": math.cos(PITCH_LIMIT), "x0": system.x0[:system.state.theta_hat.stop]})
 

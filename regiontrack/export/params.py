@@ -46,6 +46,7 @@ class ParamField:
 
 def _group(path: str) -> tuple[str, tuple[int, ...]]:
     m = re.match(r"^(.*?)((?:\[\d+\])*)$", path)
+    assert m is not None, "the pattern matches every string"
     return m.group(1), tuple(int(i) for i in re.findall(r"\d+", m.group(2)))
 
 
@@ -67,7 +68,8 @@ def param_fields(layout) -> list[ParamField]:
                                  any(re.fullmatch(p, path) for p in POSITIVE)))
     for field in fields:
         if field.size != len(field.defaults):
-            raise ValueError(f"{field.group}: not a rectangular array ({len(field.defaults)} numbers, dims {field.dims})")
+            raise ValueError(f"{field.group}: not a rectangular array ({len(field.defaults)} numbers, "
+                             f"dims {field.dims})")
     return fields
 
 

@@ -142,7 +142,7 @@ def run_pil(config, duration: float = 1.0, step: float | None = None, precision:
             cwd=run_dir, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             to_target = open(run_dir / "pil_in", "w", buffering=1)
-            from_target = open(run_dir / "pil_out", "r")
+            from_target = open(run_dir / "pil_out")
             result = _loop(numeric, plant, theta_true, to_target, from_target, steps, h, precision)
             to_target.write("q\n")
             to_target.close()

@@ -9,9 +9,9 @@ from pathlib import Path
 import yaml
 
 from .. import __version__
+from ..atomic import write_text_atomically
 from ..config import load_config
 from ..diagnosis import run_size_warnings
-from ..atomic import write_text_atomically
 from ..experiment import RUN_FILES, ExperimentOutput
 from .metrics import compute_fleet_metrics
 from .simulation import FleetSimulator

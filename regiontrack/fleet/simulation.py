@@ -14,8 +14,8 @@ import numpy as np
 
 from ..kinematics import PITCH_LIMIT
 from ..results import Results
-from ..state import ETA, V, StateLayout
 from ..simulation import Simulator
+from ..state import ETA, StateLayout, V
 from .system import FleetSystem
 
 __all__ = ["FleetResults", "FleetSimulator", "PER_VEHICLE_OUTPUTS"]
@@ -59,7 +59,7 @@ class FleetResults(Results):
     def extra_states(self):
         return np.zeros((len(self.t), 0))
 
-    def arrays(self) -> dict[str, np.ndarray]:
+    def arrays(self) -> dict[str, np.ndarray | None]:
         out = super().arrays()
         out["pairs"] = np.array(self.pairs, dtype=int).reshape(-1, 2)
         out["hull_radii"] = self.hull_radii
@@ -75,10 +75,13 @@ class FleetResults(Results):
                 outputs[name] = value[:, i * width:(i + 1) * width]
             else:
                 outputs[name] = value
-        width = self.inside.shape[1] // self.count
+        inside = None
+        if self.inside is not None:
+            width = self.inside.shape[1] // self.count
+            inside = self.inside[:, i * width:(i + 1) * width]
         return Results(t=self.t, x=self.states[:, i, :], outputs=outputs, parameter_names=self.parameter_names,
                        status=self.status, message=self.message, timings=self.timings,
-                       inside=self.inside[:, i * width:(i + 1) * width], entry_tolerance=self.entry_tolerance)
+                       inside=inside, entry_tolerance=self.entry_tolerance)
 
 
 class FleetSimulator(Simulator):
@@ -98,7 +101,9 @@ class FleetSimulator(Simulator):
         """(row, reason) of the first sample after an RK4 step that failed the in-loop watch
         (:meth:`FleetSystem.step_watch`), naming the vehicle, else (None, '')."""
         watch = getattr(self, "_step_watch", None)
-        failed = np.flatnonzero(watch[:take, 1] > 0) if watch is not None else []
+        if watch is None:
+            return None, ""
+        failed = np.flatnonzero(watch[:take, 1] > 0)
         if len(failed) == 0:
             return None, ""
         t_bad, x = watch[failed[0], 0], watch[failed[0], 2:]

@@ -17,10 +17,9 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-
 from pydantic import ValidationError
 
-from ..config import Config, ConfigError, VehicleConfig, format_validation_error, load_config
+from ..config import Config, ConfigError, FleetVehicleConfig, VehicleConfig, format_validation_error, load_config
 from ..controller import Gains
 from ..kinematics import pitch_singularity_margin
 from ..model import VehicleModel
@@ -100,7 +99,10 @@ class FleetSystem:
         law = self.law
         t = law.t
         x = self._state_symbol()
-        task = [self.single.task_region(t, e) for e in law.eta]
+        task_region = self.single.task_region
+        if task_region is None:
+            raise ValueError("the vehicle's System has no task_region (not built by regiontrack.build)")
+        task = [task_region(t, e) for e in law.eta]
         values = {
             "tau": ca.vertcat(*law.tau), "dxi": ca.vertcat(*law.region_error),
             "drho": ca.vertcat(*law.pair_error), "s": ca.vertcat(*law.sliding),
@@ -162,7 +164,9 @@ def _vehicle_config(cfg: Config, entry, i: int) -> VehicleConfig:
 
 def _vehicles(cfg: Config) -> list[FleetVehicle]:
     fleet = cfg.fleet
-    entries = fleet.vehicles or [None] * fleet.size
+    if fleet is None:
+        raise ValueError("a fleet build needs a config with a fleet block")
+    entries: list[FleetVehicleConfig | None] = list(fleet.vehicles) if fleet.vehicles else [None] * fleet.size
     vehicles = []
     for i, entry in enumerate(entries):
         vc = _vehicle_config(cfg, entry, i)
@@ -182,7 +186,8 @@ def _initial_state(cfg: Config, positions: np.ndarray, theta_hat0: list[np.ndarr
     v0 = np.asarray(cfg.initial_state.v, dtype=float)
     rows = []
     for i, p in enumerate(positions):
-        entry = (cfg.fleet.vehicles or [None] * len(positions))[i]
+        given = cfg.fleet.vehicles if cfg.fleet is not None else None
+        entry: FleetVehicleConfig | None = given[i] if given else None
         eta = vehicle_eta(entry) if entry is not None and entry.eta is not None else np.r_[p, eta0[3:]]
         v = np.asarray(entry.v, dtype=float) if entry is not None and entry.v is not None else v0
         rows.append(np.r_[eta, v, theta_hat0[i]])

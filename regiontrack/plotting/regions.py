@@ -13,8 +13,9 @@ Every artist carries a gid ``region:<type>`` (tests and tools find them by it).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any
 
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
@@ -77,7 +78,7 @@ class Shape:
 
     region: str
     kind: str
-    points: object
+    points: Any   # by kind: a list of arrays, a (rows, cols, 3) array or (start, vector); see above
     fill: bool = False
 
 
