@@ -35,8 +35,15 @@ RHS_NAME = "regiontrack_rhs"
 
 #: Hairer's dop853 step-size controller constants
 SAFETY, FAC_MIN, FAC_MAX = 0.9, 0.333, 6.0
+#: CVODES options of the BDF part (as integrator: cvodes).  CasADi's "qr" takes ~10-15 % less CPU per BDF
+#: step on paper_pipe at 1e-10, but at 1e-12 it runs into CVODES' step budget where csparse does not
+BDF_OPTIONS = {"linear_solver": "csparse", "newton_scheme": "direct"}
 #: a DOP853 probe that runs this many steps without a stiff verdict means "not stiff any more"
 PROBE_STEPS = 400
+#: where both methods fail in one output interval, DOP853 crosses it at rtol/atol times these (<= 1e-6),
+#: each try with this step budget (an output interval of stiff stretch takes ~4e5 stability-limited steps)
+RESCUE_LOOSENING = (1e2, 1e4)
+RESCUE_MAX_STEPS = 2_000_000
 
 _STATUS_NAMES = {0: "done", 1: "stiff", 2: "not finite", 3: "pitch", 4: "speed", 5: "step too small",
                  6: "max steps", 7: "bad input"}
@@ -110,21 +117,20 @@ class Dop853:
         counts = {k: getattr(self.state, k) for k in ("n_accepted", "n_rejected", "n_rhs", "n_stiff_detections")}
         self.state = _State(t=t, h=0.0, facold=1e-4, **counts)
 
-    def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, max_steps: int | None = None,
-            stop_when_stiff: bool | None = None):
+    def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, **overrides):
         """Integrate from ``state.t`` over ``grid``; returns (rows written, x at state.t, status).
 
-        ``max_steps`` and ``stop_when_stiff`` override the constructor's for this call."""
+        ``overrides``: fields of the driver's config for this call only (``max_steps``,
+        ``stop_when_stiff``, ``rtol``, ``atol``); None leaves one as constructed."""
         x = np.ascontiguousarray(x, dtype=float).copy()
         grid = np.ascontiguousarray(grid, dtype=float)
         out = np.zeros((len(grid), self.nx))
         config = self.config
-        if max_steps is not None or stop_when_stiff is not None:
+        overrides = {k: v for k, v in overrides.items() if v is not None}
+        if overrides:
             config = _Config.from_buffer_copy(self.config)
-            if max_steps is not None:
-                config.max_steps = max_steps
-            if stop_when_stiff is not None:
-                config.stop_when_stiff = int(stop_when_stiff)
+            for name, value in overrides.items():
+                setattr(config, name, type(getattr(config, name))(value))
         p = None if p is None else np.ascontiguousarray(p, dtype=float)    # held until the call returns
         p_ptr = None if p is None else p.ctypes.data_as(_DOUBLE_P)
         status = self._run(ctypes.byref(config), ctypes.byref(self.state), x.ctypes.data_as(_DOUBLE_P), p_ptr,
@@ -169,7 +175,7 @@ class HybridStepper:
                  bdf_options: dict | None = None, **layout):
         self.sim, self.nx, self.names = sim, nx, names
         self.p = None if p is None or np.size(p) == 0 else np.ascontiguousarray(p, dtype=float).ravel()
-        self.bdf_options = {"linear_solver": "csparse", "newton_scheme": "direct", **(bdf_options or {})}
+        self.bdf_options = {**BDF_OPTIONS, **(bdf_options or {})}
         self.bdf_rtol, self.bdf_atol = bdf_tolerance or (sim.rtol, sim.atol)
         self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
         self.samples_per_chunk = samples_per_chunk
@@ -304,11 +310,7 @@ class HybridStepper:
                     f"CVODES BDF failed between t = {t:.9g} s and {grid[done]:.9g} s ({failure}); DOP853 "
                     "integrates that interval")))
                 self.rescues += 1
-                self.dop.restart(t)
-                written, x_end, status = self.dop.run(x, grid[done:done + 1], self.p, stop_when_stiff=False)
-                if status != 0:
-                    self._stop(rows, status, self.dop.state.t, x_end,
-                               also=f"CVODES BDF failed from t = {t:.9g} s ({failure}), then ")
+                written, x_end = self._rescue(x, t, grid[done:done + 1], rows, failure)
                 rows.append(np.column_stack([written, grid[done:done + 1]]))
                 self.switches.append(Switch(float(grid[done]), "bdf", "past the interval where CVODES BDF failed"))
                 return x_end, done + 1
@@ -316,6 +318,29 @@ class HybridStepper:
             x, t, done = xf[-1].copy(), float(grid[done]), done + 1
             self.dop.state.t = t
         return x, done
+
+    def _rescue(self, x, t: float, interval: np.ndarray, rows, failure: str):
+        """DOP853 (stiffness test off) over the output interval where CVODES failed.  Where both fail
+        (a jump of the right side that neither steps over at this tolerance: DOP853's step collapses or
+        runs out of its budget),
+        DOP853 crosses that one interval at a looser tolerance (x 1e2, then x 1e4, at most 1e-6), which
+        the switch's reason records; only if that fails too does the run stop."""
+        rtol, atol = self.sim.rtol, self.sim.atol
+        for loosen in (1.0, *RESCUE_LOOSENING):
+            self.dop.restart(t)
+            tolerance = {} if loosen == 1.0 else {"rtol": min(rtol * loosen, 1e-6), "atol": min(atol * loosen, 1e-6)}
+            written, x_end, status = self.dop.run(x, interval, self.p, stop_when_stiff=False,
+                                                  max_steps=RESCUE_MAX_STEPS, **tolerance)
+            if status == 0:
+                if tolerance:
+                    self.switches[-1].reason += (
+                        f"; DOP853 could not cross it at the run's tolerance either, so it did at rtol/atol "
+                        f"{tolerance['rtol']:g}/{tolerance['atol']:g}")
+                return written, x_end
+            if status not in (5, 6):                          # diverged, not a collapse or budget: stop
+                break
+        self._stop(rows, status, self.dop.state.t, x_end,
+                   also=f"CVODES BDF failed from t = {t:.9g} s ({failure}), then ")
 
     # -- the record for metrics.json
     def report(self) -> dict:

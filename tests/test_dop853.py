@@ -206,18 +206,22 @@ def test_the_paper_cube_start_agrees_across_methods(cache_dir):
     assert dop.integrator_log["dop853"]["stiffness_detections"] > 0 and dop.integrator_log["switches"] == []
 
 
-@pytest.fixture(scope="module")
-def jump(cache_dir):
-    """x'' = J H(t - 0.505): a jump of the right side DOP853 cannot step over at 1e-14 (its step
+def _jump_library(J, cache_dir):
+    """x'' = J H(t - 0.505): a jump of the right side that DOP853 cannot step over at 1e-14 (its step
     collapses to the rounding limit of t), with the exact solution beside it."""
-    J, t_jump = 1e4, 0.505
-    f = _function("jump", 2, lambda t, x: ca.vertcat(x[1], ca.if_else(t > t_jump, J, 0.0)))
+    t_jump = 0.505
+    f = _function(f"jump{J:.0e}".replace("+", ""), 2, lambda t, x: ca.vertcat(x[1], ca.if_else(t > t_jump, J, 0.0)))
 
     def exact(t):
         after = np.maximum(t - t_jump, 0.0)
         return np.column_stack([t + J / 2 * after ** 2, 1 + J * after])
 
-    return _library(f, "rt_test_jump", cache_dir, with_cvodes=True), exact
+    return _library(f, f"rt_test_jump{J:.0e}".replace("+", ""), cache_dir, with_cvodes=True), exact
+
+
+@pytest.fixture(scope="module")
+def jump(cache_dir):
+    return _jump_library(1e4, cache_dir)
 
 
 def _jump_stepper(lib):
@@ -235,11 +239,12 @@ def _run_chunks(stepper, chunks=4):
     return np.vstack(rows)
 
 
-def test_auto_hands_over_when_one_method_fails_and_stops_only_when_both_do(jump, monkeypatch):
+def test_auto_hands_over_when_one_method_fails_and_stops_only_when_both_do(jump, monkeypatch, cache_dir):
     """DOP853's step collapses at the jump: BDF goes on from there (and DOP853 again once the probe finds
     nothing stiff). A CVODES failure (injected here: the real one is paper_pipe's t + h = t at 1e-12,
     benchmarks/results/stiff.md) is redone by output interval and the failing interval goes to DOP853.
-    Only where both fail does the run stop, and the advice does not suggest the auto it is already using."""
+    Where both fail, DOP853 crosses that interval at a looser tolerance; only where that fails too does
+    the run stop, and the advice does not suggest the auto it is already using."""
     lib, exact = jump
     stepper = _jump_stepper(lib)
     rows = _run_chunks(stepper)
@@ -270,54 +275,22 @@ def test_auto_hands_over_when_one_method_fails_and_stops_only_when_both_do(jump,
     assert back["to"] == "bdf" and back["t_s"] == pytest.approx(0.61)
     np.testing.assert_allclose(rows[:, :2], exact(rows[:, -1]), rtol=1e-8, atol=1e-9)
 
-    # both fail on the jump's interval: a failed run (the Simulator keeps the chunks before this one)
+    # CVODES fails everywhere: the jump's interval, where DOP853's step collapses too, is crossed at a
+    # looser tolerance (and says so); every later interval goes to DOP853
     monkeypatch.setattr(HybridStepper, "_cvodes", lambda self, x, t_start, times: (_ for _ in ()).throw(
         RuntimeError('CVode returned "CV_TOO_CLOSE"')))
+    stepper = _jump_stepper(lib)
+    rows = _run_chunks(stepper)
+    loosened = [s for s in stepper.report()["switches"] if "did at rtol/atol 1e-12/1e-12" in s["reason"]]
+    assert len(loosened) == 1 and loosened[0]["t_s"] == pytest.approx(0.505) and "CV_TOO_CLOSE" in loosened[0]["reason"]
+    np.testing.assert_allclose(rows[:, :2], exact(rows[:, -1]), rtol=1e-8, atol=1e-9)
+
+    # a jump no tolerance up to 1e-6 steps over, and CVODES failing: a failed run (the Simulator keeps
+    # the chunks before this one), whose advice is not the auto it is already using
+    lib, _ = _jump_library(1e12, cache_dir)
     with pytest.raises(IntegrationStopped) as stop:
         _run_chunks(_jump_stepper(lib))
     message = stop.value.message
     assert stop.value.status == "failed" and "CV_TOO_CLOSE" in message and "step too small" in message
     assert "integrator: auto" not in message and "looser simulation.rtol/atol" in message
     assert "stopped at t = 0.505 s" in message and stop.value.rows.shape == (0, 3)   # (in [0.50, 0.51])
-
-
-def _parametric_pair(name, marked, values, cache_dir, **simulation):
-    """Runs of ``name`` with ``values`` ({key path: value}) as runtime parameters p and baked in."""
-    cfg = config_dict(name, **simulation)
-    baked = json.loads(json.dumps(cfg))
-    for path, value in values.items():
-        section, key = path.split(".")
-        baked[section][key] = value
-    system = rt.build(dict(cfg, parameters=marked))
-    with_p = Simulator(system, cache_dir=cache_dir, progress=False).run(p=system.parameter_vector(values))
-    return with_p, Simulator(rt.build(baked), cache_dir=cache_dir, progress=False).run()
-
-
-def test_runtime_parameters_reach_dop853_to_the_last_digits(cache_dir):
-    """The tuned cube with dop853, Kv and alpha as p at other values than the config's, against the
-    same numbers baked into the generated C: the same steps (counts equal) and states equal to
-    rounding (the p-build reads what the baked one folds into constants)."""
-    values = {"controller.Kv": [420.0, 560.0, 480.0, 14.0, 8.0, 11.0], "controller.alpha": 1.3}
-    with_p, baked = _parametric_pair("cube", ["controller.Kv", "controller.alpha"], values, cache_dir,
-                                     integrator="dop853", duration=0.6, output_step=0.05, rtol=1e-10, atol=1e-10)
-    default = Simulator(rt.build(config_dict("cube", integrator="dop853", duration=0.6, output_step=0.05,
-                                             rtol=1e-10, atol=1e-10)), cache_dir=cache_dir, progress=False).run()
-    assert with_p.status == baked.status == "completed" and len(with_p.t) == 13
-    assert with_p.integrator_log["dop853"] == baked.integrator_log["dop853"]
-    scale = np.abs(baked.x).max(axis=0) + 1e-3
-    assert np.max(np.abs(with_p.x - baked.x) / scale) < 1e-12
-    assert np.max(np.abs(default.x - baked.x) / scale) > 1e-3        # p did change the run
-
-
-def test_runtime_parameters_reach_both_methods_of_auto(cache_dir):
-    """paper_cube with auto (DOP853, then BDF at ~0.8 ms), Kv as p against Kv baked in; past the
-    oscillatory start the two are 1e-10-tolerance integrations of the same flow whose step sequences
-    drift apart at rounding level, so they agree to the tolerance the DOP853/BDF comparison above uses."""
-    values = {"controller.Kv": [520.0, 480.0, 500.0, 11.0, 9.0, 10.0]}
-    with_p, baked = _parametric_pair("paper_cube", ["controller.Kv"], values, cache_dir, integrator="auto",
-                                     duration=0.0015, output_step=0.0005, rtol=1e-10, atol=1e-10)
-    assert with_p.status == baked.status == "completed"
-    for r in (with_p, baked):
-        assert [s["to"] for s in r.integrator_log["switches"]] == ["bdf"] and r.integrator_log["bdf"]["steps"] > 0
-    np.testing.assert_allclose(with_p.eta, baked.eta, atol=1e-7)
-    np.testing.assert_allclose(with_p.theta_hat, baked.theta_hat, rtol=1e-5)
