@@ -62,7 +62,7 @@ import yaml
 import regiontrack as rt
 from regiontrack.compiled import compile_functions, find_compiler, generate_source
 from regiontrack.experiment import run_experiment
-from regiontrack.simulation import Simulator, rk4_step, rollout_function
+from regiontrack.simulation import Simulator, rk4_step, rollout_function, step_watch
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -235,7 +235,10 @@ def timed(fn, reps, warmup=1):
 
 
 def load_cfg(name: str) -> dict:
-    return yaml.safe_load(CONFIGS[name].read_text())
+    """The config file as a dict, read as regiontrack reads it (YAML 1.2 floats: 1.0e5 is a number)."""
+    from regiontrack.config_source import read_yaml
+
+    return read_yaml(CONFIGS[name])
 
 
 # --------------------------------------------------------------------------- pure C loop
@@ -352,7 +355,10 @@ def per_step(settings, rec, cache, name, notes):
     step = rk4_step(system.closed_loop, nx)
     sps = 10                                   # steps per output sample (output_step / step)
     chunk_fn = rollout_function(step, sps, 100, "rollout_chunk")
-    funcs = [step, chunk_fn]
+    # the rollout as the Simulator compiles it: the sanity checks after every step, inside the loop
+    watched_fn = rollout_function(step, sps, 100, "rollout_chunk_watched",
+                                  watch=step_watch(nx, system.config.simulation.sanity.max_speed))
+    funcs = [step, chunk_fn, watched_fn]
     if name == "cube":                         # steps per call into C, for section 5
         funcs += [rollout_function(step, sps, 1, "rollout_10"), rollout_function(step, sps, 10, "rollout_100"),
                   rollout_function(step, sps, 1000, "rollout_10000")]
@@ -464,6 +470,18 @@ def per_step(settings, rec, cache, name, notes):
             out.append((time.perf_counter() - begin) / n_roll * 1e6)
         return out
 
+    watched_call = chunk_caller(lib["rollout_chunk_watched"])
+
+    def rollout_watched_run(times=2):
+        out = []
+        for _ in range(times):
+            begin = time.perf_counter()
+            x = xt0
+            for _ in range(settings.rollout_seconds):
+                x = watched_call(x, h)[-1]
+            out.append((time.perf_counter() - begin) / n_roll * 1e6)
+        return out
+
     def rollout_np_run():
         begin = time.perf_counter()
         x = xt0
@@ -499,6 +517,9 @@ def per_step(settings, rec, cache, name, notes):
                         settings.external_steps // 4, "np.array(f(x, h)).ravel() each step"),
         "rollout": ("per_step", rollout_run, n_roll,
                     f"65 calls of 1000 steps (the Simulator's chunk) through {ROLLOUT_PATH}"),
+        "rollout_watched": ("per_step_extra", rollout_watched_run, n_roll,
+                            "the same rollout with the per-step sanity checks (step_watch), as the Simulator "
+                            "compiles it"),
         "rollout_np": ("per_step_extra", rollout_np_run, n_roll,
                        "65 calls, output returned as a DM and converted with np.array (the earlier Simulator)"),
         "vm_rollout": ("per_step", vm_rollout_run, 1000, "the same rollout function run by the CasADi VM"),
@@ -789,7 +810,8 @@ def cvodes_counts(cfg, cache) -> dict:
 def end_to_end_section(settings, rec, cache, notes):
     say("\n== end to end (regiontrack run --no-plots)")
     res_rk4 = end_to_end(settings, rec, cache, "cube", settings.e2e_reps)
-    end_to_end(settings, rec, cache, "paper_cube", settings.cvodes_reps, label_extra="; stiff CVODES (BDF)")
+    end_to_end(settings, rec, cache, "paper_cube", settings.cvodes_reps,
+               label_extra=f"; integrator {load_cfg('paper_cube')['simulation']['integrator']}")
     # cold: a fresh cache, in process
     for name in (["cube"] if settings.quick else ["cube", "paper_cube"]):
         walls = []
@@ -1758,6 +1780,54 @@ def figures(settings, rec, regions, per_call, totals, out_dir, suffix):
     plt.close(fig)
 
 
+def readme_speed(rec, info, load) -> str:
+    """The README's speed paragraph, from this run's measurements."""
+    R = rec.get
+    lines = ["**Speed** (median us per closed-loop RK4 step, one process, "
+             f"{info['cores']}-core machine, load average {load[0]:.2f} / {load[1]:.2f} at start / end; "
+             "`benchmarks/results/speed.md`):", "",
+             "| method | tuned cube | x NumPy | x pure C | paper cube | x NumPy | x pure C |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    labels = {"numpy": "NumPy closed loop + RK4 in Python", "vm": "CasADi VM, step per call",
+              "external": "compiled step per call (`casadi.external`)",
+              "rollout": "compiled whole rollout (1000 steps per call)", "pure_c": "pure C loop over the generated step"}
+    for key, label in labels.items():
+        cells = []
+        for name in CONFIGS:
+            v, np_v, c_v = R("per_step", name, key), R("per_step", name, "numpy"), R("per_step", name, "pure_c")
+            cells += [fmt(v), f"{np_v / v:.0f}", f"{v / c_v:.2f}" if v / c_v < 10 else f"{v / c_v:.0f}"]
+        bold = key == "rollout"
+        lines.append(f"| {'**' + label + '**' if bold else label} | "
+                     + " | ".join(f"**{c}**" if bold else c for c in cells) + " |")
+    roll_c = {n: R("per_step", n, "rollout") / R("per_step", n, "pure_c") for n in CONFIGS}
+    speed = {n: R("per_step", n, "numpy") / R("per_step", n, "rollout") for n in CONFIGS}
+    cold = {n: R("compile", n, "cold_total") for n in CONFIGS}
+    cached = {n: R("compile", n, "fresh_library") for n in CONFIGS}
+    checks = {n: R("per_step_extra", n, "rollout_watched") / R("per_step", n, "rollout") - 1 for n in CONFIGS}
+
+    def met(ok):
+        return "met" if ok else "**missed**"
+    lines += ["", (
+        f"Targets: rollout within {TARGET_ROLLOUT_VS_C}x of pure C, {met(max(roll_c.values()) <= TARGET_ROLLOUT_VS_C)} "
+        f"({roll_c['cube']:.2f}x / {roll_c['paper_cube']:.2f}x); codegen + compile under {TARGET_COLD_BUILD_S:.0f} s, "
+        f"{met(max(cold.values()) < TARGET_COLD_BUILD_S)} ({cold['cube']:.2f} / {cold['paper_cube']:.2f} s); cached "
+        f"build under {TARGET_CACHED_BUILD_S} s, {met(max(cached.values()) < TARGET_CACHED_BUILD_S)} "
+        f"({cached['cube'] * 1e3:.0f} / {cached['paper_cube'] * 1e3:.0f} ms); {TARGET_SPEEDUP_VS_NUMPY:.0f}x NumPy, "
+        f"{met(min(speed.values()) >= TARGET_SPEEDUP_VS_NUMPY)} ({speed['cube']:.0f}x / {speed['paper_cube']:.0f}x). "
+        "The rollout a run compiles also checks the state after every step (finite, pitch, speed: "
+        f"`step_watch`), which costs {checks['cube'] * 100:+.0f} % / {checks['paper_cube'] * 100:+.0f} % per step "
+        f"({fmt(R('per_step_extra', 'cube', 'rollout_watched'))} / "
+        f"{fmt(R('per_step_extra', 'paper_cube', 'rollout_watched'))} us, measured in the same rounds). "
+        f"A whole 65 s run of the tuned cube (RK4 at 1 kHz, `run_experiment` without plots, warm cache) takes "
+        f"{fmt(R('end_to_end', 'cube', 'in_process_warm'))} s in process, the paper cube "
+        f"({load_cfg('paper_cube')['simulation']['integrator']}) {fmt(R('end_to_end', 'paper_cube', 'in_process_warm'))} s "
+        f"(simulate {fmt(R('end_to_end', 'paper_cube', 'part_simulate'))} s; `benchmarks/results/stiff.md` times it "
+        "against CVODES). Peak RSS of a run "
+        f"{fmt(R('memory', 'cube', 'fresh_process_rss'))} MiB, of which "
+        f"{fmt(R('memory', '-', 'imports_rss'))} MiB is imports.")]
+    return "\n".join(lines) + "\n"
+
+
 # --------------------------------------------------------------------------- main
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -1807,6 +1877,12 @@ def main(argv=None):
     rec.write_csv(out_dir / f"speed{suffix}.csv")
     figures(settings, rec, regions, per_call, totals, out_dir, suffix)
     write_report(settings, rec, info, notes, regions, per_call, totals, out_dir, suffix, elapsed, (load0, load1))
+    block = readme_speed(rec, info, (load0, load1))
+    (out_dir / f"speed_readme{suffix}.md").write_text(block)
+    if not args.quick and out_dir == HERE / "results":
+        from _readme import replace_block
+
+        replace_block("speed", block)
     say(f"\nwrote {out_dir}/speed{suffix}.md, speed{suffix}.csv and 3 figures in {elapsed:.0f} s")
 
 

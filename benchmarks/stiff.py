@@ -3,21 +3,25 @@
 For configs/paper_cube.yaml and configs/paper_pipe.yaml (the paper's literal gains) this script runs
 
 * the reference: ``auto`` with DOP853 at rtol = atol = 1e-14 through the explicit start, then CVODES
-  BDF at 1e-12 once Hairer's test says stiff, and the same with BDF at 1e-13 (its convergence check);
-* today's method (``cvodes`` at 1e-10) and CVODES at 1e-12 (to show it is no valid reference);
+  BDF at 1e-12 once Hairer's test says stiff (where one method cannot go on, auto hands over to the
+  other: metrics.json records each handover), and the same with BDF at 1e-13 (its convergence check);
+* today's method (``cvodes`` at 1e-10);
 * the new method (``auto`` at 1e-10) and ``auto`` at 1e-11 and 1e-12 (the tolerance sweep);
 
 and reports, per run, the final-state error and the settle times against the reference, where each
-trajectory separates from it (first time |eta - eta_ref| exceeds 1e-6, 1e-3, 0.1), and for the pipe
-which conclusions hold in every run.  Then it times ``cvodes`` and ``auto`` at 1e-10 side by side
-(alternating, ``--reps`` rounds; medians and the median of the per-round ratios).
+trajectory separates from it (first time |eta - eta_ref| exceeds 1e-6, 1e-3, 0.1), and which
+conclusions hold in every run.  Then it times ``cvodes`` and ``auto`` at 1e-10 side by side
+(alternating, ``--reps`` rounds; medians and the median of the per-round ratios), and the tuned
+configs/cube.yaml and pipe.yaml (RK4 at 1 kHz) for the README's table.
 
 Writes benchmarks/results/stiff.md (rendered from benchmarks/templates/stiff.md.j2), stiff.json
-(every number), stiff_error.png (eta error against the reference over time) and stiff_readme.md
-(the README's literal-gains rows).  ``--quick`` runs 2 s of each config with one timing round and
-writes stiff_quick.* instead.
+(every number), stiff_error.png (eta error against the reference over time), stiff_readme.md and the
+README's literal-gains block (benchmarks/templates/readme_stiff.md.j2).  ``--quick`` runs 2 s of each
+config with one timing round and writes stiff_quick.* instead (README untouched).
 
-Run:  .venv/bin/python benchmarks/stiff.py [--quick] [--reps 3]
+Run:  .venv/bin/python benchmarks/stiff.py [--quick] [--reps 3]     # accuracy + timing (~10 min idle)
+      .venv/bin/python benchmarks/stiff.py --timing --reps 5         # timing only (~3 min idle): keeps the
+                                                                     # accuracy of stiff.json, re-times, re-renders
 """
 
 from __future__ import annotations
@@ -67,12 +71,14 @@ def load(name: str, integrator: str, tol: float, duration: float | None):
     return rt.load_config(cfg)
 
 
-#: paper_pipe: CVODES BDF at 1e-12 stalls near t = 2.92 s (step size at the rounding limit, t + h = t, over
-#: a kink of the right side), so the pipe's reference runs BDF at 1e-11, its check at 1e-12; every run
-#: tighter than 1e-10 (but CVODES from t = 0) gets a step budget per output interval, so a stalled run
-#: fails (and says so) instead of grinding for hours
-PIPE_REFERENCE_BDF = (1e-11, 1e-12)
+#: every run tighter than 1e-10 (but CVODES from t = 0) gets a CVODES step budget per call: a BDF stretch
+#: that stalls (paper_pipe at 1e-12: t + h = t near t = 2.92 s) fails fast, is redone by output interval
+#: and the interval it fails in goes to DOP853 (HybridStepper) instead of grinding for hours
 STEP_BUDGET = 200_000
+#: the "Done when" of issue 17: simulate time [s] of auto 1e-10 and its speed-up over CVODES 1e-10
+TARGETS = {"paper_cube": (1.0, 5.0), "paper_pipe": (2.0, 3.0)}
+#: the tuned configs of the README's table (RK4 at 1 kHz), timed beside the paper ones
+TUNED = {"paper_cube": "cube", "paper_pipe": "pipe"}
 
 
 def run(name, integrator, tol, bdf_tol, duration, cache):
@@ -115,17 +121,44 @@ def conclusions(name, config, results, metrics) -> dict:
 
 
 def timing(name, reps, duration, cache):
-    """Side-by-side simulate times (s) of cvodes 1e-10 and auto 1e-10, alternating."""
-    samples = {"cvodes": [], "auto": []}
+    """Side-by-side simulate times (s) of cvodes 1e-10 and auto 1e-10, alternating, and of the tuned
+    config (RK4 at 1 kHz) in the same rounds (with its metrics, for the README's table)."""
+    samples = {"cvodes": [], "auto": [], "tuned": []}
+    tuned_metrics = None
     for r in range(reps):
         order = ("cvodes", "auto") if r % 2 == 0 else ("auto", "cvodes")
         for method in order:
             _, results, _ = run(name, method, 1e-10, None, duration, cache)
             samples[method].append(results.timings["simulate"])
+        tuned = rt.load_config(ROOT / "configs" / f"{TUNED[name]}.yaml")
+        if duration is not None:
+            tuned = tuned.model_copy(update={"simulation": tuned.simulation.model_copy(
+                update={"duration": duration})})
+        results = Simulator(rt.build(tuned), cache_dir=cache, progress=False).run()
+        samples["tuned"].append(results.timings["simulate"])
+        tuned_metrics = compute_metrics(tuned, results)
     ratios = [c / a for c, a in zip(samples["cvodes"], samples["auto"])]
     return {"samples": samples, "median": {k: statistics.median(v) for k, v in samples.items()},
             "ratio_median_of_rounds": statistics.median(ratios),
-            "ratio_of_medians": statistics.median(samples["cvodes"]) / statistics.median(samples["auto"])}
+            "ratio_of_medians": statistics.median(samples["cvodes"]) / statistics.median(samples["auto"]),
+            "tuned": {"config": TUNED[name], "metrics": tuned_metrics},
+            "load_average": list(os.getloadavg())}
+
+
+def verdicts(data) -> dict:
+    """The issue's "Done when" per paper config, from the measured numbers."""
+    out = {}
+    for name in CONFIGS:
+        limit, ratio = TARGETS[name]
+        tm = data["timing"][name]
+        runs = data["runs"][name]
+        new, old = runs["auto_1e-10"].get("final_eta_error"), runs["cvodes_1e-10"].get("final_eta_error")
+        out[name] = {"simulate_s": tm["median"]["auto"], "limit_s": limit, "time_met": tm["median"]["auto"] <= limit,
+                     "ratio": tm["ratio_median_of_rounds"], "ratio_target": ratio,
+                     "ratio_met": tm["ratio_median_of_rounds"] >= ratio,
+                     "eta_error_new": new, "eta_error_old": old,
+                     "accuracy_met": new is not None and old is not None and new <= old}
+    return out
 
 
 def fmt(x, digits=3):
@@ -141,23 +174,28 @@ def fmt(x, digits=3):
 
 
 def readme_rows(data) -> list[str]:
-    """Rows of the README's literal-gains table for auto 1e-10 (same columns as there)."""
+    """Rows of the README's literal-gains table: auto 1e-10 of each paper config, then its tuned RK4 config."""
     rows = []
     for name in CONFIGS:
-        m = data["runs"][name]["auto_1e-10"]["metrics"]
-        settle = []
-        for label, v in m["region_functions"].items():
-            settle.append(f"{label_short(label)} {v['settle_s']:.2f}" if v["settle_s"] is not None
-                          else f"{label_short(label)} never")
-        force = max(m["peak_abs_tau"][k] for k in "XYZ")
-        torque = max(m["peak_abs_tau"][k] for k in "KMN")
-        clearance = f"{m['pipe_clearance']['min_m']:.3f}" if "pipe_clearance" in m else "-"
         tm = data["timing"][name]
         simulate = f"{tm['median']['auto']:.2f} (CVODES {tm['median']['cvodes']:.1f} in the same rounds)"
-        rows.append(f"| {name} | auto 1e-10 | {', '.join(settle)} | {sci(force)} | {sci(torque)} | "
-                    f"{sci(m['peak_speed_m_s'])} | {sci(m['peak_reference_speed_m_s'])} | {clearance} | "
-                    f"{fmt(m['lyapunov']['non_increasing'])} | {simulate} |")
+        rows.append(_row(name, "auto 1e-10", data["runs"][name]["auto_1e-10"]["metrics"], simulate))
+        tuned = tm["tuned"]
+        rows.append(_row(tuned["config"], "RK4 1 kHz", tuned["metrics"], f"{tm['median']['tuned']:.2f}"))
     return rows
+
+
+def _row(name, integrator, m, simulate) -> str:
+    settle = []
+    for label, v in m["region_functions"].items():
+        settle.append(f"{label_short(label)} {v['settle_s']:.2f}" if v["settle_s"] is not None
+                      else f"{label_short(label)} never")
+    force = max(m["peak_abs_tau"][k] for k in "XYZ")
+    torque = max(m["peak_abs_tau"][k] for k in "KMN")
+    clearance = f"{m['pipe_clearance']['min_m']:.3f}" if "pipe_clearance" in m else "-"
+    return (f"| {name} | {integrator} | {', '.join(settle)} | {sci(force)} | {sci(torque)} | "
+            f"{sci(m['peak_speed_m_s'])} | {sci(m['peak_reference_speed_m_s'])} | {clearance} | "
+            f"{fmt(m['lyapunov']['non_increasing'])} | {simulate} |")
 
 
 def label_short(label: str) -> str:
@@ -207,6 +245,9 @@ def main(argv=None):
                         "on a shared machine, then --render merges them)")
     parser.add_argument("--render", action="store_true",
                         help="only re-render stiff.md and the figure from the saved stiff.json and errors")
+    parser.add_argument("--timing", action="store_true",
+                        help="only the timing rounds (and the tuned rows): the accuracy part of the saved "
+                             "stiff.json is kept; stiff.md, stiff_readme.md and the README block re-rendered")
     args = parser.parse_args(argv)
     args.quick = args.quick or args.duration is not None
     duration = args.duration if args.duration is not None else (2.0 if args.quick else None)
@@ -215,11 +256,20 @@ def main(argv=None):
     out_dir = HERE / "results"
     out_dir.mkdir(exist_ok=True)
 
-    if args.render:
+    if args.render or args.timing:
         data, errors = load_saved(out_dir, suffix)
+        if args.timing:
+            data["machine"]["timing_load_average_at_start"] = list(os.getloadavg())
+            for name in CONFIGS:
+                print(f"== {name}: timing cvodes vs auto at 1e-10, {reps} round(s) ...", flush=True)
+                data["timing"][name] = timing(name, reps, duration, args.cache_dir)
+                _say_timing(data["timing"][name])
+            data["machine"]["timing_load_average_at_end"] = list(os.getloadavg())
+            (out_dir / f"stiff{suffix}.json").write_text(json.dumps(data, indent=1, default=float))
         render(data, errors, out_dir, suffix)
         return
     data = {"labels": {}, "runs": {}, "timing": {}, "quick": args.quick, "duration": duration or 65.0,
+            "step_budget": STEP_BUDGET,
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                         "load_average_at_start": list(os.getloadavg())}}
     errors = {}
@@ -227,11 +277,6 @@ def main(argv=None):
         print(f"== {name}", flush=True)
         runs, traj = {}, {}
         for key, label, integrator, tol, bdf_tol in variants(args.quick):
-            if key == "cvodes_1e-12" and name != "paper_cube":
-                continue
-            if name == "paper_pipe" and key.startswith("reference"):
-                bdf_tol = PIPE_REFERENCE_BDF[key == "reference_tight"]
-                label = label.replace("1e-12", "1e-11").replace("1e-13", "1e-12")
             data["labels"][f"{name}/{key}"] = label
             start = time.perf_counter()
             config, results, metrics = run(name, integrator, tol, bdf_tol, duration, args.cache_dir)
@@ -268,9 +313,7 @@ def main(argv=None):
         data["runs"][name] = runs
         print(f"  timing cvodes vs auto at 1e-10, {reps} round(s) ...", flush=True)
         data["timing"][name] = timing(name, reps, duration, args.cache_dir)
-        tm = data["timing"][name]
-        print(f"  median simulate: cvodes {tm['median']['cvodes']:.2f} s, auto {tm['median']['auto']:.2f} s, "
-              f"ratio {tm['ratio_median_of_rounds']:.2f}", flush=True)
+        _say_timing(data["timing"][name])
         data["machine"]["load_average_at_end"] = list(os.getloadavg())
 
     part = f".{args.only}" if args.only else ""
@@ -284,10 +327,17 @@ def main(argv=None):
     render(data, errors, out_dir, suffix)
 
 
+def _say_timing(tm):
+    print(f"  median simulate: cvodes {tm['median']['cvodes']:.2f} s, auto {tm['median']['auto']:.2f} s, "
+          f"ratio {tm['ratio_median_of_rounds']:.2f}; tuned RK4 {tm['median']['tuned']:.3f} s", flush=True)
+
+
 def load_saved(out_dir, suffix):
     """The saved data and error curves: stiff.json, or the merged --only parts."""
     parts = [out_dir / f"stiff{suffix}.{name}.json" for name in CONFIGS]
-    if all(p.exists() for p in parts):
+    whole = out_dir / f"stiff{suffix}.json"
+    if all(p.exists() for p in parts) and (not whole.exists() or min(p.stat().st_mtime for p in parts)
+                                           > whole.stat().st_mtime):   # --only parts newer than the whole
         datas = [json.loads(p.read_text()) for p in parts]
         data = datas[0]
         for other in datas[1:]:
@@ -333,8 +383,12 @@ def robust_conclusions(data):
 
 
 def render(data, errors, out_dir, suffix):
-    """stiff.md (from the template), the figure and the README rows, from the measured data."""
+    """stiff.md (from the template), the figure, the README rows and (full runs) the README block."""
     robust_conclusions(data)
+    data["verdicts"] = verdicts(data)
+    data["settle_same"] = {name: all(r["settle_s"] == data["runs"][name][data["reference_used"][name]["key"]]["settle_s"]
+                                     for r in data["runs"][name].values() if r["status"] == "completed")
+                           for name in CONFIGS}
     figure(data, errors, out_dir / f"stiff_error{suffix}.png")
     import jinja2
 
@@ -346,6 +400,13 @@ def render(data, errors, out_dir, suffix):
                                                   suffix=suffix, readme_rows=readme_rows(data))
     (out_dir / f"stiff{suffix}.md").write_text(text)
     (out_dir / f"stiff_readme{suffix}.md").write_text("\n".join(readme_rows(data)) + "\n")
+    if not suffix and out_dir == HERE / "results":
+        from _readme import replace_block
+
+        for block, template in (("literal-gains", "readme_stiff.md.j2"),
+                                ("literal-gains-changes", "readme_stiff_changes.md.j2")):
+            replace_block(block, env.get_template(template).render(d=data, configs=CONFIGS,
+                                                                    readme_rows=readme_rows(data)))
     print(f"wrote {out_dir}/stiff{suffix}.md, .json, stiff_error{suffix}.png, stiff_readme{suffix}.md")
 
 
