@@ -460,25 +460,15 @@ def per_step(settings, rec, cache, name, notes):
 
     sim_call = chunk_caller(roll)
 
-    def rollout_run(h_=h, times=2):
-        out = []
-        for _ in range(times):
-            begin = time.perf_counter()
-            x = xt0
-            for _ in range(settings.rollout_seconds):
-                x = sim_call(x, h_)[-1]
-            out.append((time.perf_counter() - begin) / n_roll * 1e6)
-        return out
-
     watched_call = chunk_caller(lib["rollout_chunk_watched"])
 
-    def rollout_watched_run(times=2):
+    def rollout_run(h_=h, times=2, call=sim_call):
         out = []
         for _ in range(times):
             begin = time.perf_counter()
             x = xt0
             for _ in range(settings.rollout_seconds):
-                x = watched_call(x, h)[-1]
+                x = call(x, h_)[-1]
             out.append((time.perf_counter() - begin) / n_roll * 1e6)
         return out
 
@@ -517,7 +507,7 @@ def per_step(settings, rec, cache, name, notes):
                         settings.external_steps // 4, "np.array(f(x, h)).ravel() each step"),
         "rollout": ("per_step", rollout_run, n_roll,
                     f"65 calls of 1000 steps (the Simulator's chunk) through {ROLLOUT_PATH}"),
-        "rollout_watched": ("per_step_extra", rollout_watched_run, n_roll,
+        "rollout_watched": ("per_step_extra", lambda: rollout_run(call=watched_call), n_roll,
                             "the same rollout with the per-step sanity checks (step_watch), as the Simulator "
                             "compiles it"),
         "rollout_np": ("per_step_extra", rollout_np_run, n_roll,
@@ -1471,7 +1461,7 @@ def write_report(settings, rec, info, notes, regions, per_call, totals, out_dir,
     for m, d in totals.items():
         w(f"| {names[m]} | " + " | ".join(_fmt_s(d.get(n)) for n in ns) + " |")
     w("")
-    w(steps_text(totals))
+    w(steps_text(totals, regions))
     w("")
     w("## Figures")
     w("")
@@ -1652,7 +1642,7 @@ def region_fit_text(regions):
     return " ".join(out)
 
 
-def steps_text(totals):
+def steps_text(totals, regions):
     out = []
     pc = totals.get("pure_c", {})
     ro = totals.get("rollout", {})
@@ -1780,12 +1770,12 @@ def figures(settings, rec, regions, per_call, totals, out_dir, suffix):
     plt.close(fig)
 
 
-def readme_speed(rec, info, load) -> str:
+def readme_speed(rec, info, load, command: str, report: str) -> str:
     """The README's speed paragraph, from this run's measurements."""
     R = rec.get
     lines = ["**Speed** (median us per closed-loop RK4 step, one process, "
              f"{info['cores']}-core machine, load average {load[0]:.2f} / {load[1]:.2f} at start / end; "
-             "`benchmarks/results/speed.md`):", "",
+             f"`{command}`, `benchmarks/results/{report}`):", "",
              "| method | tuned cube | x NumPy | x pure C | paper cube | x NumPy | x pure C |",
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     labels = {"numpy": "NumPy closed loop + RK4 in Python", "vm": "CasADi VM, step per call",
@@ -1834,6 +1824,8 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="fewer repeats and sizes (under a minute)")
     parser.add_argument("--out", default=str(HERE / "results"), help="output folder (default benchmarks/results)")
     parser.add_argument("--cache-dir", default=None, help="compiled-library cache (default <out>/.cache)")
+    parser.add_argument("--readme", action="store_true",
+                        help="with --quick: also rewrite the README's speed paragraph (a full run always does)")
     parser.add_argument("--no-pin", action="store_true",
                         help="do not pin the benchmark (and its child processes) to one CPU")
     args = parser.parse_args(argv)
@@ -1877,9 +1869,10 @@ def main(argv=None):
     rec.write_csv(out_dir / f"speed{suffix}.csv")
     figures(settings, rec, regions, per_call, totals, out_dir, suffix)
     write_report(settings, rec, info, notes, regions, per_call, totals, out_dir, suffix, elapsed, (load0, load1))
-    block = readme_speed(rec, info, (load0, load1))
+    block = readme_speed(rec, info, (load0, load1), f"benchmarks/speed.py{' --quick' if args.quick else ''}",
+                         f"speed{suffix}.md")
     (out_dir / f"speed_readme{suffix}.md").write_text(block)
-    if not args.quick and out_dir == HERE / "results":
+    if (args.readme or not args.quick) and out_dir == HERE / "results":
         from _readme import replace_block
 
         replace_block("speed", block)

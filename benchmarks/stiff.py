@@ -243,6 +243,8 @@ def main(argv=None):
     parser.add_argument("--cache-dir", help="compiled-C cache (default: the usual one)")
     parser.add_argument("--only", choices=CONFIGS, help="run one config and save its part (run both at once "
                         "on a shared machine, then --render merges them)")
+    parser.add_argument("--skip", nargs="*", default=[], metavar="KEY",
+                        help="leave out these runs (e.g. reference_tight, the slowest; the reference is needed)")
     parser.add_argument("--render", action="store_true",
                         help="only re-render stiff.md and the figure from the saved stiff.json and errors")
     parser.add_argument("--timing", action="store_true",
@@ -277,6 +279,8 @@ def main(argv=None):
         print(f"== {name}", flush=True)
         runs, traj = {}, {}
         for key, label, integrator, tol, bdf_tol in variants(args.quick):
+            if key in args.skip:
+                continue
             data["labels"][f"{name}/{key}"] = label
             start = time.perf_counter()
             config, results, metrics = run(name, integrator, tol, bdf_tol, duration, args.cache_dir)
