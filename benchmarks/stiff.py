@@ -388,6 +388,9 @@ def robust_conclusions(data):
 
 def render(data, errors, out_dir, suffix):
     """stiff.md (from the template), the figure, the README rows and (full runs) the README block."""
+    for name in CONFIGS:          # data of an older run: its reference is the reference run
+        data.setdefault("reference_used", {}).setdefault(name, {"key": "reference",
+                                                                "label": data["runs"][name]["reference"]["label"]})
     robust_conclusions(data)
     data["verdicts"] = verdicts(data)
     data["settle_same"] = {name: all(r["settle_s"] == data["runs"][name][data["reference_used"][name]["key"]]["settle_s"]
