@@ -176,7 +176,8 @@ class HybridStepper:
         self.sim, self.nx, self.names = sim, nx, names
         self.p = None if p is None or np.size(p) == 0 else np.ascontiguousarray(p, dtype=float).ravel()
         self.bdf_options = {**BDF_OPTIONS, **(bdf_options or {})}
-        self.bdf_rtol, self.bdf_atol = bdf_tolerance or (sim.rtol, sim.atol)
+        tolerance = bdf_tolerance or (sim.rtol, sim.atol)
+        self.bdf_rtol, self.bdf_atol = float(tolerance[0]), float(tolerance[1])
         self.n_samples = n_samples              # samples of the whole run: the last chunk stops there
         self.samples_per_chunk = samples_per_chunk
         self.switching = sim.integrator == "auto"
@@ -268,6 +269,7 @@ class HybridStepper:
 
     def _cvodes(self, x, t_start: float, times: np.ndarray) -> np.ndarray:
         """CVODES BDF from (t_start, x) onto ``times``: one row of x per time (RuntimeError if it fails)."""
+        assert self._dae is not None, "BDF needs the library's cvodes_rhs (integrator: auto)"
         integrator = ca.integrator(
             "bdf", "cvodes", self._dae, 0.0, times - t_start,
             {"abstol": self.bdf_atol, "reltol": self.bdf_rtol, "max_num_steps": self.sim.max_num_steps,

@@ -24,8 +24,9 @@ from __future__ import annotations
 
 import copy
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -296,8 +297,8 @@ def symbolize(cfg):
         leaves = _leaves(node, parts)
         if not leaves:
             what = "an expression of t, not a number" if isinstance(node, str) else "no number"
-            problems.append((where, f"{path!r} holds {what}; only numbers can be runtime parameters"
-                             + (" (use reference.waypoints for a path that can change)" if isinstance(node, str) else "")))
+            hint = " (use reference.waypoints for a path that can change)" if isinstance(node, str) else ""
+            problems.append((where, f"{path!r} holds {what}; only numbers can be runtime parameters{hint}"))
             continue
         bad = sorted({_format_path(lp) for lp, _ in leaves
                       if not any(re.fullmatch(pat, _format_path(lp)) for pat in SUPPORTED_PATHS)})
