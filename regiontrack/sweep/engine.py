@@ -1,21 +1,34 @@
 """Run many configs: group by structure, compile once per group, batch runs through one C call.
 
-Grouping.  A run's overrides split in two kinds:
+Grouping.  A run's overrides split in three kinds:
 
 - the initial state (``initial_state.eta``, ``initial_state.v``): x0 is an input of the
   compiled rollout, so these never need a new library;
-- everything else changes the generated C today (every number is baked in), so runs are
-  grouped by a hash of their config without the initial state (and without name,
-  description and plots, which do not reach the C); each group is compiled once (the
-  compile cache (regiontrack.compiled) is content-hashed, so a group seen before costs no compile at all).
+- runtime parameters: a swept key path that :mod:`regiontrack.parametric` can make an entry
+  of the input ``p`` (gains, region sizes, theta_hat(0), vehicle parameters ...; see
+  ``parametric.SUPPORTED_PATHS``) is marked in the group's ``parameters:``, so runs that
+  differ only in such values share one library and each run passes its own p
+  (``System.parameter_vector``), checked against the schema per run;
+- everything else changes the generated C (structural), so runs are grouped by a hash of
+  their config with the parametric values at the base's and without the initial state (and
+  without name, description and plots, which do not reach the C); each group is compiled
+  once (the compile cache, regiontrack.compiled, is content-hashed, so a group seen before costs no compile at all).
+
+Which swept keys become runtime parameters is decided per structural group: a key is marked
+if its values have the base value's shape and the build accepts the mark (``parametric``
+refuses some combinations, e.g. vehicle parameters with ``plant.current``; such a key is
+structural in that group).  It depends only on the sweep, never on which runs are left to do,
+so a resumed sweep groups the same way.  A parametric run equals the run with the numbers
+baked in to rounding (CasADi folds constants), and bit for bit the run of its reproduce file
+(which keeps the ``parameters:`` marks).
 
 Batching.  For RK4 a group's library holds, besides the functions of
 :class:`~regiontrack.simulation.Simulator`, ``rollout_batch``: ``rollout_chunk`` mapped
-over M columns of [x; t] (``casadi.Function.map`` with ``serial``, ``thread`` or
+over M columns of [x; t] (and of p) (``casadi.Function.map`` with ``serial``, ``thread`` or
 ``openmp``), so M runs advance one chunk in one call into C.  Divergence is checked per
 run and chunk exactly as the Simulator does; a diverged run stops being recorded (its
 column keeps being fed its last good state) and becomes a row with status ``diverged``.
-CVODES runs are batched at the Python level (one integrator per run, one library per group).
+Other integrators run one ``Simulator.run(p=, x0=)`` per run on the group's library.
 
 Reduction on the worker.  A batch returns one row per run (overrides, status, message,
 flattened metrics): never a trajectory.  A worker holds at most the M state histories of
@@ -26,7 +39,6 @@ plus one run's outputs at a time (3.2 MiB), whatever the sweep's size.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import hashlib
 import json
 import math
@@ -40,10 +52,10 @@ import numpy as np
 
 from ..compiled import CompiledLibrary, compile_functions, default_cache_dir, file_sha256, load_functions
 from ..state import ETA, V
-from .spec import STATE_KEYS, Sweep, SweepRun, set_key_path
+from .spec import STATE_KEYS, Sweep, SweepRun, get_key_path, parse_key_path, set_key_path
 
 __all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "flatten_metrics",
-           "structure_key", "is_state_key", "MAP_MODES"]
+           "structure_key", "is_state_key", "parametric_candidates", "MAP_MODES"]
 
 #: how ``rollout_batch`` evaluates its M columns (casadi map parallelization)
 MAP_MODES = ("serial", "thread", "openmp")
@@ -83,22 +95,96 @@ class Group:
     """Runs that share one compiled library."""
 
     key: str
-    config: dict                    # the group's config (structural overrides applied; base initial state)
+    config: dict                    # the group's config (structural overrides applied; base initial state;
+                                    # the runtime parameters it marks in ``parameters``, at the base's values)
     runs: list[SweepRun] = field(default_factory=list)
     library: LibrarySpec | None = None
+    parametric: list[str] = field(default_factory=list)   # swept key paths passed as p
+
+
+def _leaf_paths(value, path: str) -> list[str] | None:
+    """The key paths of every number in ``value`` under ``path`` (None if it holds other things)."""
+    from ..parametric import _constant, _format_path, _leaves
+
+    if isinstance(value, bool) or value is None:
+        return None
+    leaves = _leaves(value, parse_key_path(path))
+    if not leaves:
+        return None
+    if isinstance(value, (list, dict)):   # every entry a number (a string expression of t is structural)
+        flat = value.values() if isinstance(value, dict) else value
+        if any(_constant(v) is None and not isinstance(v, (list, dict)) for v in flat):
+            return None
+    return sorted(_format_path(p) for p, _ in leaves)
+
+
+def parametric_candidates(sweep: Sweep) -> list[str]:
+    """Swept key paths that could be runtime parameters: every number in them is of a supported
+    kind (``parametric.SUPPORTED_PATHS``), and every run's value has the base value's shape."""
+    from ..parametric import SUPPORTED_PATHS
+
+    out = []
+    for key in sweep.axes:
+        if is_state_key(key):
+            continue
+        base = _leaf_paths(get_key_path(sweep.base, key), key)
+        if not base or not all(any(re.fullmatch(pat, leaf) for pat in SUPPORTED_PATHS) for leaf in base):
+            continue
+        if key in sweep.spec.grid or key in sweep.spec.zip:
+            values = (sweep.spec.grid.get(key) or sweep.spec.zip.get(key))
+            if any(_leaf_paths(v, key) != base for v in values):
+                continue
+        else:
+            dist = sweep.spec.random[key]
+            if dist.seed is not None or (dist.choice is not None
+                                         and any(_leaf_paths(v, key) != base for v in dist.choice)):
+                continue
+            drawn = dist.draw(np.random.default_rng(0))
+            if _leaf_paths(drawn, key) != base:
+                continue
+        out.append(key)
+    return out
+
+
+def _accepted(config: dict, candidates: list[str]) -> list[str]:
+    """The candidates the build accepts as runtime parameters of ``config`` (greedily, in order)."""
+    from ..config import ConfigError, load_config
+    from ..parametric import symbolize
+
+    marked = list(config.get("parameters") or [])
+    accepted: list[str] = []
+    for key in candidates:
+        trial = dict(config, parameters=marked + accepted + [key])
+        try:
+            symbolize(load_config(trial))
+        except (ConfigError, ValueError):
+            continue
+        accepted.append(key)
+    return accepted
 
 
 def group_runs(sweep: Sweep, runs: list[SweepRun]) -> list[Group]:
-    """Group ``runs`` by structure, in order of their first run."""
+    """Group ``runs`` by structure, in order of their first run (see the module docstring)."""
+    candidates = parametric_candidates(sweep)
+    decided: dict[str, list[str]] = {}     # pre-group (structural overrides but candidates) -> accepted keys
     groups: dict[str, Group] = {}
     for run in runs:
         cfg = copy.deepcopy(sweep.base)
         for key, value in run.overrides.items():
-            if not is_state_key(key):
+            if not is_state_key(key) and key not in candidates:
                 set_key_path(cfg, key, value)
+        pre = structure_key(cfg)
+        if pre not in decided:
+            decided[pre] = _accepted(cfg, [k for k in candidates if k in run.overrides])
+        accepted = decided[pre]
+        for key in candidates:
+            if key in run.overrides and key not in accepted:
+                set_key_path(cfg, key, run.overrides[key])
+        if accepted:
+            cfg["parameters"] = list(cfg.get("parameters") or []) + accepted
         key = structure_key(cfg)
         if key not in groups:
-            groups[key] = Group(key, cfg)
+            groups[key] = Group(key, cfg, parametric=accepted)
         groups[key].runs.append(run)
     return list(groups.values())
 
@@ -118,10 +204,12 @@ def _functions(simulator, batch: int, map_mode: str):
         rollout = next(f for f in funcs if f.name() == "rollout_chunk")
         xt = ca.MX.sym("xt", rollout.size1_in(0), batch)
         h = ca.MX.sym("h")
+        p = [ca.MX.sym("p", rollout.size1_in(2), batch)] if rollout.n_in() > 2 else []   # a p per column
         mapped = rollout.map(batch, map_mode)
-        outs = mapped(xt, h)
+        outs = mapped(xt, h, *p)
         outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
-        funcs.append(ca.Function("rollout_batch", [xt, h], outs, ["xt0", "h"], rollout.name_out()))
+        funcs.append(ca.Function("rollout_batch", [xt, h, *p], outs, ["xt0", "h", "p"][:2 + len(p)],
+                                 rollout.name_out()))
     return funcs
 
 
@@ -150,6 +238,8 @@ class _GroupRuntime:
     """What a worker keeps per group: the built system, a Simulator bound to the loaded library."""
 
     def __init__(self, config: dict, library: CompiledLibrary, batch: int):
+        import casadi as ca
+
         from ..config import load_config
         from ..simulation import Simulator
         from ..system import build
@@ -158,7 +248,9 @@ class _GroupRuntime:
         self.system = build(self.config)
         self.simulator = Simulator(self.system, progress=False)
         self.simulator.library = library
-        self.simulator._reference = _SharedReference(self.simulator._reference)
+        law = self.system.law
+        per_run = self.system.is_parametric and bool(ca.depends_on(law.eta_o, self.system.p))
+        self.simulator._reference = _SharedReference(self.simulator._reference, per_run)
         self.batch = batch
         self.batch_call = None
         if "rollout_batch" in library.functions:
@@ -172,15 +264,16 @@ class _SharedReference:
     all the runs of a batch, which share the times (measured: 0.6 of the 1.5 s the checks took for
     25 runs of the cube)."""
 
-    def __init__(self, function):
+    def __init__(self, function, depends_on_p: bool = False):
         self.function = function
+        self.depends_on_p = depends_on_p    # eta_o is a function of runtime parameters: key on p too
         self.key = None
         self.value = None
 
-    def __call__(self, times):
-        key = np.asarray(times).tobytes()
+    def __call__(self, times, *p):
+        key = np.asarray(times).tobytes() + (np.asarray(p[0]).tobytes() if p and self.depends_on_p else b"")
         if key != self.key:
-            self.key, self.value = key, self.function(times)
+            self.key, self.value = key, self.function(times, *p)
         return self.value
 
 
@@ -228,8 +321,8 @@ def _runtime(task: dict, library_data: bytes | None) -> _GroupRuntime:
     return runtime
 
 
-def _initial_state(runtime: _GroupRuntime, base_state: dict, overrides: dict):
-    """x0 of one run (the group's x0 with eta and v replaced) and its initial_state block."""
+def _initial_state(runtime: _GroupRuntime, base_state: dict, overrides: dict, p=None):
+    """x0 of one run (the group's x0 at its p, with eta and v replaced) and its initial_state block."""
     from ..config import InitialStateConfig
 
     state = {"initial_state": copy.deepcopy(base_state)}
@@ -237,10 +330,21 @@ def _initial_state(runtime: _GroupRuntime, base_state: dict, overrides: dict):
         if is_state_key(key):
             set_key_path(state, key, value)
     checked = InitialStateConfig.model_validate(state["initial_state"])
-    x0 = runtime.system.x0.copy()
+    x0 = runtime.system.x0_for(p)   # theta_hat(0) may be a runtime parameter
     x0[ETA] = checked.eta_values()
     x0[V] = checked.v
     return x0, state["initial_state"]
+
+
+def _parameters(runtime: _GroupRuntime, task: dict, overrides: dict):
+    """(p, the run's numeric Config) of one run: the group's runtime parameters at the run's values,
+    validated against the schema (ConfigError naming the key path); (empty, the group's) otherwise."""
+    system = runtime.system
+    if not system.is_parametric:
+        return np.zeros(0), runtime.config
+    values = {k: overrides[k] for k in task.get("parametric", ()) if k in overrides}
+    p = system.parameter_vector(values, validate=False)
+    return p, system.parameter_layout.config_for(p)
 
 
 def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
@@ -261,23 +365,35 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
     for run in task["runs"]:
         run_id, _seed, overrides = run
         try:
-            x0, state = _initial_state(runtime, task["config"]["initial_state"], overrides)
-            prepared.append((run, x0, state))
+            p, run_cfg = _parameters(runtime, task, overrides)
+        except (ConfigError, ValueError, KeyError) as exc:
+            text = str(exc).replace("\n", " ")
+            rows[run_id] = _row(task, run, "invalid", f"runtime parameters: {text[:300]}", {}, 0.0)
+            continue
+        try:
+            x0, state = _initial_state(runtime, task["config"]["initial_state"], overrides, p)
+            prepared.append((run, x0, p, run_cfg, state))
         except (ConfigError, ValueError, KeyError) as exc:
             text = str(exc).replace("\n", " ")
             rows[run_id] = _row(task, run, "invalid", f"initial state: {text[:300]}", {}, 0.0)
     from ..metrics import compute_metrics
 
     finished = []
-    for (run, x0, state), result in zip(prepared, _simulate(runtime, [x0 for _, x0, _ in prepared])):
+    runs = [(x0, p) for _, x0, p, _, _ in prepared]
+    for (run, _x0, _p, run_cfg, state), result in zip(prepared, _simulate(runtime, runs)):
         try:
-            metrics = compute_metrics(runtime.config, result)
+            metrics = compute_metrics(run_cfg, result)
             status, message = result.status, result.message
             if task.get("trajectories"):
                 _save_trajectory(Path(task["trajectories"]), run[0], result, task.get("decimate", 10))
         except Exception as exc:   # a metric that cannot be computed must not lose the sweep
             metrics, status, message = {}, "failed", f"metrics failed: {type(exc).__name__}: {exc}"
         cfg = dict(task["config"], initial_state=state)
+        if task.get("parametric"):   # the run's own values in place of the group's defaults
+            cfg = copy.deepcopy(cfg)
+            for key in task["parametric"]:
+                if key in run[2]:
+                    set_key_path(cfg, key, run[2][key])
         rows[run[0]] = _row(task, run, status, message, metrics, 0.0, config_hash(cfg))
         finished.append(run[0])
         del result
@@ -287,36 +403,38 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
     return [rows[run[0]] for run in task["runs"]]
 
 
-def _simulate(runtime: _GroupRuntime, x0s: list[np.ndarray]):
-    """Results of each x0, one at a time (a generator: one run's outputs in memory at once), batched
-    through ``rollout_batch`` where it exists, else one Simulator run each."""
-    if not x0s:
+def _simulate(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarray]]):
+    """Results of each (x0, p), one at a time (a generator: one run's outputs in memory at once),
+    batched through ``rollout_batch`` where it exists, else one ``Simulator.run(p=, x0=)`` each
+    on the group's library."""
+    if not runs:
         return
     if runtime.batch_call is not None:
-        for i in range(0, len(x0s), runtime.batch):
-            yield from _rollout_batch(runtime, x0s[i:i + runtime.batch])
+        for i in range(0, len(runs), runtime.batch):
+            yield from _rollout_batch(runtime, runs[i:i + runtime.batch])
         return
-    from ..simulation import Simulator
-
-    for x0 in x0s:
-        simulator = Simulator(dataclasses.replace(runtime.system, x0=x0), progress=False)
-        simulator.library = runtime.simulator.library
-        yield simulator.run()
+    for x0, p in runs:
+        yield runtime.simulator.run(p=p if runtime.system.is_parametric else None, x0=x0)
 
 
-def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
+def _rollout_batch(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarray]]):
     """Advance up to M runs together, a chunk per call into C, checking each run as Simulator.run does."""
     from ..simulation import Results, _advice
 
     sim = runtime.simulator
     system, cfg = runtime.system, sim.sim
-    m, n = runtime.batch, len(x0s)
+    m, n = runtime.batch, len(runs)
     k = sim.samples_per_chunk
     nxt = system.nx + 1
     total = int(round(cfg.duration / cfg.output_step))
     xt = np.zeros((m, nxt))
-    xt[:n, :-1] = np.asarray(x0s)
+    xt[:n, :-1] = np.asarray([x0 for x0, _ in runs])
     xt[n:] = xt[0]                      # padding columns: copies of the first run, discarded
+    parametric = system.is_parametric
+    P = np.zeros((m, system.n_p))       # the runs' p, a row each (a column of p in C)
+    if parametric:
+        P[:n] = np.asarray([p for _, p in runs])
+        P[n:] = P[0]
     history = np.empty((n, total + 1, nxt))
     history[:, 0] = xt[:n]
     end = np.full(n, total + 1)         # number of valid samples per run
@@ -324,6 +442,7 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     message = [""] * n
     start = time.perf_counter()
     for j in range(n):
+        sim.p = P[j]
         bad, reason = sim._first_divergent(xt[j:j + 1])
         if bad is not None:
             end[j], status[j], message[j] = 1, "diverged", f"the initial state is unusable: {reason}"
@@ -331,11 +450,12 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     done = 0
     while done < total and active.any():
         with np.errstate(all="ignore"):   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
-            XT, *watch = runtime.batch_call(xt, cfg.step)
+            XT, *watch = runtime.batch_call(xt, cfg.step, *([P] if parametric else []))
         chunks = XT.reshape(m, k, nxt)
         watches = watch[0].reshape(m, k, -1) if watch else None
         take = min(k, total - done)
         for j in np.flatnonzero(active[:n]):
+            sim.p = P[j]
             chunk = chunks[j, :take]
             # the checks of Simulator.run: at the samples, then after every step (the watch output)
             bad, reason = sim._first_divergent(chunk, previous_pitch=xt[j, 4])
@@ -358,6 +478,7 @@ def _rollout_batch(runtime: _GroupRuntime, x0s: list[np.ndarray]):
     simulate_s = (time.perf_counter() - start) / n
     tol = system.config.metrics.entry_tolerance
     for j in range(n):   # the outputs of one run at a time
+        sim.p = P[j]
         h = history[j, :end[j]]
         t, x = h[:, -1], h[:, :-1]
         post = time.perf_counter()

@@ -280,6 +280,7 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
             for i in range(0, len(group.runs), batch):
                 runs = [(r.run_id, r.seed, r.overrides) for r in group.runs[i:i + batch]]
                 tasks.append(({"group_key": group.key, "config": group.config, "library": library,
+                               "parametric": group.parametric,
                                "batch": batch, "map_mode": map_mode, "cache_dir": str(cache_dir) if cache_dir else None,
                                "runs": runs, "decimate": decimate,
                                "trajectories": str(out_dir / "trajectories") if save_trajectories else None},
