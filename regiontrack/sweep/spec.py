@@ -337,6 +337,7 @@ def load_sweep_file(source: str | Path | dict, *, check_values: bool = True) -> 
         except ConfigError as exc:
             raise ConfigError([(f"base.{p}" if p else "base", r) for p, r in exc.problems], origin) from None
     base = base_cfg.model_dump(mode="json")
+    _refuse_fleets(spec, base, origin)
     problems = []
     for key, value in spec.overrides.items():
         try:
@@ -360,6 +361,20 @@ def load_sweep_file(source: str | Path | dict, *, check_values: bool = True) -> 
     if check_values:
         _check_values(sweep, origin)
     return sweep
+
+
+def _refuse_fleets(spec: SweepFile, base: dict, origin) -> None:
+    """The engine compiles and checks one vehicle per run: a ``fleet:`` config (regiontrack.fleet) is
+    refused, naming where it comes from, rather than swept as a single vehicle."""
+    reason = ("the sweep engine runs single-vehicle configs; a fleet (regiontrack.fleet) cannot be swept "
+              "yet: run each fleet config with 'regiontrack run'")
+    problems = [(f"{section}.{key}", reason) for section in ("overrides", "grid", "zip", "random")
+                for key in getattr(spec, section) if parse_key_path(key)[0] == "fleet"]
+    if base.get("fleet") is not None and not any(p.startswith("overrides.fleet") for p, _ in problems):
+        where = f"base ({spec.base}): fleet" if isinstance(spec.base, str) else "base.fleet"
+        problems.insert(0, (where, reason))
+    if problems:
+        raise ConfigError(problems, origin)
 
 
 def _reason(exc: Exception, key: str) -> str:
