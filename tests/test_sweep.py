@@ -215,3 +215,49 @@ def test_bad_sweep_files_exit_2_naming_the_key_path(tmp_path, capsys, fields, ke
 def test_validate_recognises_a_sweep_file(tmp_path, capsys):
     assert main(["validate", _sweep(tmp_path)]) == 0
     assert "sweep tiny, 5 runs" in capsys.readouterr().out
+
+
+def test_runs_differing_in_runtime_parameters_share_one_library_and_equal_baked_runs(tmp_path, cache_dir):
+    # gains and a region's kp are runtime parameters p: one structure, one library, a p per run
+    path = _sweep(tmp_path, runs=2, grid={"controller.Kv[0]": [200.0, 300.0], "regions[0].kp": [20.0, 30.0]},
+                  overrides={"simulation.duration": 1.5})
+    sweep = load_sweep_file(path)
+    from regiontrack.sweep.engine import group_runs
+
+    groups = group_runs(sweep, sweep.runs())
+    assert len(groups) == 1 and groups[0].parametric == ["controller.Kv[0]", "regions[0].kp"]
+    batched = rt.run_sweep(path, tmp_path / "b", workers=1, batch=3, summary=False, cache_dir=cache_dir)
+    assert batched.stats["groups"] == 1
+    assert batched.frame["structure"].nunique() == 1 and batched.frame["config_hash"].nunique() == 8
+    one_by_one = rt.run_sweep(path, tmp_path / "s", workers=1, batch=1, summary=False, cache_dir=cache_dir)
+    pd.testing.assert_frame_equal(_rows(batched), _rows(one_by_one), check_exact=True)
+    frame = batched.frame
+    for run_id in (0, 7):   # the numbers baked into the C instead (an independent build)
+        oracle = _oracle_row(path, run_id)
+        row = frame.iloc[run_id]
+        for k, v in oracle.items():
+            if isinstance(v, float) and np.isfinite(v):
+                assert row[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+            else:
+                assert _same(v, row[k]), k
+    # a value the schema refuses is an 'invalid' row of its own, not a failed batch
+    bad = _sweep(tmp_path, "bad.yaml", runs=3, random={"controller.alpha": {"normal": {"mean": 1.0, "std": 3.0}}},
+                 seed=3)
+    out = rt.run_sweep(bad, tmp_path / "bad", workers=1, batch=3, summary=False, cache_dir=cache_dir)
+    alphas = out.frame["controller.alpha"]
+    assert list(out.frame["status"]) == ["completed" if a > 0 else "invalid" for a in alphas]
+    assert (alphas <= 0).any() and (alphas > 0).any()
+    assert out.stats["groups"] == 1
+
+
+@pytest.mark.parametrize("fields, key", [
+    ({"base": str(CONFIGS / "fleet_sphere.yaml"), "overrides": {}, "random": {}}, "fleet"),
+    ({"overrides": {"fleet": {"vehicles": [{}, {}]}}}, "overrides.fleet"),
+])
+def test_fleet_configs_are_refused_naming_the_key(tmp_path, capsys, fields, key):
+    path = _sweep(tmp_path, **fields)
+    for command in (["validate", path], ["sweep", path, "--out", str(tmp_path / "o")]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert f"{key}: the sweep engine runs single-vehicle configs" in err, err
+    assert not (tmp_path / "o").exists()
