@@ -127,3 +127,24 @@ def test_cli_study_needs_a_name_and_report_only_needs_data(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["study", "energy", "--help"])
     assert info.value.code == 0 and "--quick" in capsys.readouterr().out
+
+
+def test_report_only_writes_strict_json_and_renders_unknown_values(tiny, capsys):
+    import json
+
+    from regiontrack.cli import main
+
+    _, _, out = tiny
+    (out / "energy_summary.json").write_text('{"meta": {"runs": null, "wall_s": null}}')   # unknown: null
+    assert main(["study", "energy", "--report-only", "--out", str(out)]) in (0, 1)
+    text = (out / "energy_summary.json").read_text()
+
+    def refuse(token):
+        raise ValueError(f"not strict JSON: {token}")
+
+    data = json.loads(text, parse_constant=refuse)          # no NaN / Infinity tokens
+    assert data["meta"]["runs"] is None
+    nulls = data.get("non_finite", {}).get("values", {})
+    assert all(v in ("nan", "inf", "-inf") for v in nulls.values())
+    report = (out / "energy.md").read_text()
+    assert "(None runs, n/a s wall" in report and "{{" not in report

@@ -572,7 +572,7 @@ def _pm(stat: dict, digits: int = 3, signed: bool = False) -> str:
     if m is None or math.isnan(m):
         return "n/a"
     head = f"{m:+.{digits}g}" if signed else f"{m:.{digits}g}"
-    return f"{head} ± {s:.2g}" if stat["n"] > 1 else head
+    return f"{head} ± {s:.2g}" if stat["n"] > 1 and s is not None and not math.isnan(s) else head
 
 
 # ----------------------------------------------------------------------------- main
@@ -631,7 +631,7 @@ def _main(args) -> int:
         rows = read_csv(csv_path)
         previous = out_dir / f"{prefix}_summary.json"
         old_meta = json.loads(previous.read_text())["meta"] if previous.is_file() else {}
-        runs, wall = old_meta.get("runs", float("nan")), old_meta.get("wall_s", float("nan"))
+        runs, wall = old_meta.get("runs"), old_meta.get("wall_s")   # None when unknown (strict JSON)
     else:
         tmp = tempfile.TemporaryDirectory(prefix="rt-energy-") if args.cache_dir is None else None
         cache_dir = tmp.name if tmp else str(args.cache_dir)
@@ -660,13 +660,20 @@ def _main(args) -> int:
             "gm_time_constant": GM_TIME_CONSTANT, "width_fraction": WIDTH_FRACTION,
             "sliding_mode": sliding_mode_table(bases), "failed": [list(b) for b in bad],
             "command": "regiontrack study energy" + (" --quick" if args.quick else "")}
-    (out_dir / f"{prefix}_summary.json").write_text(json.dumps({"meta": meta, "summary": summary}, indent=1,
-                                                               default=_json_default) + "\n")
+    write_summary_json(out_dir / f"{prefix}_summary.json", {"meta": meta, "summary": summary})
     figure_pareto(summary, out_dir / f"{prefix}_pareto.png")
     figure_savings(summary, out_dir / f"{prefix}_savings.png")
     render_report(summary, meta, out_dir / f"{prefix}.md")
-    print(f"wrote {out_dir / (prefix + '.md')} ({wall:.0f} s)")
+    print(f"wrote {out_dir / (prefix + '.md')}" + (f" ({wall:.0f} s)" if wall is not None else ""))
     return 1 if bad else 0
+
+
+def write_summary_json(path: Path, data: dict) -> None:
+    """Strict JSON (``experiment.strict_json``: NaN and infinities as null, listed under ``non_finite``)."""
+    from ..experiment import strict_json, write_text_atomically
+
+    plain = json.loads(json.dumps(data, default=_json_default))   # NumPy scalars and arrays -> Python
+    write_text_atomically(path, strict_json(plain) + "\n")
 
 
 def _json_default(x):
