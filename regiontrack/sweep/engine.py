@@ -55,7 +55,13 @@ from ..state import ETA, V
 from .spec import STATE_KEYS, Sweep, SweepRun, get_key_path, parse_key_path, set_key_path
 
 __all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "flatten_metrics",
-           "structure_key", "is_state_key", "parametric_candidates", "MAP_MODES"]
+           "structure_key", "is_state_key", "parametric_candidates", "MAP_MODES", "REDUCERS"]
+
+#: Reducers a sweep file may name (``reduce: {name: ..., options: {...}}``): "module:function",
+#: called on the worker as ``function(system=, config=, results=, options=) -> {column: number}``
+#: for every run that has results; the columns join the run's row.  Only registered names run
+#: (a sweep file names no code of its own); register more from Python before ``run_sweep``.
+REDUCERS = {"energy": "regiontrack.study.energy:sweep_metrics"}
 
 #: how ``rollout_batch`` evaluates its M columns (casadi map parallelization)
 MAP_MODES = ("serial", "thread", "openmp")
@@ -383,6 +389,9 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
     for (run, _x0, _p, run_cfg, state), result in zip(prepared, _simulate(runtime, runs)):
         try:
             metrics = compute_metrics(run_cfg, result)
+            if task.get("reduce"):
+                metrics["reduced"] = _reducer(task["reduce"]["name"])(
+                    system=runtime.system, config=run_cfg, results=result, options=task["reduce"]["options"])
             status, message = result.status, result.message
             if task.get("trajectories"):
                 _save_trajectory(Path(task["trajectories"]), run[0], result, task.get("decimate", 10))
@@ -401,6 +410,13 @@ def run_batch(task: dict, library_data: bytes | None = None) -> list[dict]:
     for run_id in finished:
         rows[run_id]["wall_s"] = per_run
     return [rows[run[0]] for run in task["runs"]]
+
+
+def _reducer(name: str):
+    import importlib
+
+    module, _, attr = REDUCERS[name].partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 def _simulate(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarray]]):
@@ -509,7 +525,10 @@ def flatten_metrics(metrics: dict, prefix: str = "") -> dict:
     for key, value in metrics.items():
         if not prefix and key in _SKIPPED_METRICS:
             continue
-        name = f"{prefix}.{key}" if prefix else key
+        if not prefix and key == "reduced":     # a reducer's columns, named as it names them
+            out.update(flatten_metrics(value, "\0"))
+            continue
+        name = key if prefix == "\0" else (f"{prefix}.{key}" if prefix else key)
         if isinstance(value, dict):
             out.update(flatten_metrics(value, name))
         elif isinstance(value, str):

@@ -281,6 +281,7 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
                 runs = [(r.run_id, r.seed, r.overrides) for r in group.runs[i:i + batch]]
                 tasks.append(({"group_key": group.key, "config": group.config, "library": library,
                                "parametric": group.parametric,
+                               "reduce": sweep.spec.reduce.model_dump() if sweep.spec.reduce else None,
                                "batch": batch, "map_mode": map_mode, "cache_dir": str(cache_dir) if cache_dir else None,
                                "runs": runs, "decimate": decimate,
                                "trajectories": str(out_dir / "trajectories") if save_trajectories else None},

@@ -169,6 +169,23 @@ class Distribution(_Strict):
         return value.tolist() if value.ndim else float(value)
 
 
+class Reduce(_Strict):
+    """Extra columns computed on the worker from each run's results by a registered reducer
+    (``regiontrack.sweep.engine.REDUCERS``, e.g. ``energy`` of the energy study), with its options."""
+
+    name: str
+    options: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("name")
+    @classmethod
+    def _known(cls, value):
+        from .engine import REDUCERS
+
+        if value not in REDUCERS:
+            raise ValueError(f"unknown reducer {value!r} (known: {', '.join(sorted(REDUCERS))})")
+        return value
+
+
 class SweepFile(_Strict):
     """The schema of a sweep file (see the module docstring)."""
 
@@ -181,6 +198,7 @@ class SweepFile(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     zip: dict[str, list[Any]] = Field(default_factory=dict)
     random: dict[str, Distribution] = Field(default_factory=dict)
+    reduce: Reduce | None = None
 
     @field_validator("grid")
     @classmethod
