@@ -60,14 +60,29 @@ def tiny(bases, tmp_path_factory):
     cache = tmp_path_factory.mktemp("c-cache-study")
     jobs = [j for j in study.plan_jobs(plan, {"cube": base}, str(cache)) if j.controller in
             ("region", "scheduled", "point", "smc")]
-    rows = [row for job in jobs for row in study.run_job(job)]
     out = tmp_path_factory.mktemp("study")
+    rows, status = study.run_on_engine(jobs, {"cube": study._task_paths()["cube"]}, out / "sweeps", workers=1,
+                                       cache_dir=cache, resume=False, quick=True)   # the study's own path
+    assert status == "completed"
     study.write_csv(out / "energy.csv", rows)
-    return plan, rows, out
+    return plan, rows, out, jobs
+
+
+def test_the_study_on_the_sweep_engine_equals_each_run_alone(tiny):
+    _, rows, out, jobs = tiny
+    sweep = rt.load_sweep(out / "sweeps" / "cube")
+    assert list(sweep["run_id"]) == list(range(len(jobs))) and sweep["structure"].nunique() == len(jobs)
+    for i in (0, 3):   # region (paper) and SMC: the same rows without the engine (rt.build + Simulator)
+        alone = study.run_job(jobs[i])
+        mine = [r for r in rows if r["controller"] == jobs[i].controller and r["layer"] == jobs[i].layer]
+        assert [list(r) for r in mine] == [list(r) for r in alone]       # same columns, same order
+        for a, b in zip(alone, mine):
+            different = [k for k in a if k != "wall_s" and not (a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]))]
+            assert not different, different
 
 
 def test_tiny_study_rows_round_trip_and_complete(tiny):
-    plan, rows, out = tiny
+    plan, rows, out, _ = tiny
     back = study.read_csv(out / "energy.csv")
     assert len(back) == len(rows) == 8 and all(r["status"] == "completed" for r in back)
     for a, b in zip(rows, back):
@@ -80,7 +95,7 @@ def test_tiny_study_rows_round_trip_and_complete(tiny):
 
 
 def test_tiny_study_summary_and_report_follow_the_rows(tiny, bases):
-    plan, rows, out = tiny
+    plan, rows, out, _ = tiny
     rows = study.read_csv(out / "energy.csv")
     summary = study.summarise(rows, plan.speeds, ["cube"])
     data = summary["tasks"]["cube"]
@@ -134,7 +149,7 @@ def test_report_only_writes_strict_json_and_renders_unknown_values(tiny, capsys)
 
     from regiontrack.cli import main
 
-    _, _, out = tiny
+    _, _, out, _ = tiny
     (out / "energy_summary.json").write_text('{"meta": {"runs": null, "wall_s": null}}')   # unknown: null
     assert main(["study", "energy", "--report-only", "--out", str(out)]) in (0, 1)
     text = (out / "energy_summary.json").read_text()

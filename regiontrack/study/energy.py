@@ -29,8 +29,12 @@ Outputs (``--out``, default benchmarks/results of the source tree): energy.csv (
 window), energy_summary.json (the aggregates the report is rendered from), energy.md (rendered from
 templates/energy.md.j2), energy_pareto.png, energy_savings.png.  ``--quick`` writes energy_quick.*.
 
-The study is a script on the per-run machinery (``rt.build`` + ``Simulator``) with a process
-pool; it is meant to be re-expressed on the sweep engine (issue 13) when that lands.
+The study is a client of the sweep engine (:mod:`regiontrack.sweep`): :func:`plan_jobs` lists the
+runs, :func:`job_sweep` turns a task's runs into one sweep (a ``zip`` over the config blocks the
+runs change, and the ``energy`` reducer :func:`sweep_metrics`, which computes the study's columns
+on the workers), and ``rt.run_sweep`` runs it, each task into ``--sweep-dir``/<task> (Parquet rows,
+``--resume`` after an interruption).  :func:`rows_from_frame` reads the study's two rows per run
+(windows) back from the sweep's rows; :func:`run_job` is the same run alone, without the engine.
 """
 
 from __future__ import annotations
@@ -44,7 +48,6 @@ import os
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -208,40 +211,118 @@ def plan_jobs(plan: Plan, bases: dict[str, dict], cache_dir: str) -> list[Job]:
 
 
 # ----------------------------------------------------------------------------- one run
-def run_job(job: Job) -> list[dict]:
-    import regiontrack as rt
+WINDOWS = (("run", 0.0), ("steady", STEADY_FROM))
+
+
+def window_metrics(system, config, results, base: dict, sizes) -> dict[str, dict]:
+    """The study's numbers of one run per window (run: t >= 0, steady: t >= STEADY_FROM)."""
     from regiontrack.metrics import energy_metrics
+
+    flags, distance = excursions(base, results, sizes)
+    t = results.t
+    tau = results.outputs["tau_applied"]
+    w = _blend_samples(system, results)
+    out = {}
+    for window, t_from in WINDOWS:
+        m = energy_metrics(config, results, t_from=t_from, tolerance=TOLERANCE)
+        keep = t >= t_from - 1e-12
+        row = {"energy_thrust15": m["energy_thrust15"], "energy_tau2": m["energy_tau2"],
+               "energy_abs_tau": integral(t[keep], np.sum(np.abs(tau[keep]), axis=1)),
+               "peak_thrust": m["peak_thrust"], "saturated_fraction": m["saturated_fraction"],
+               "duration_s": m["duration_s"],
+               # the scheduled law's blend (0: inner damping Kv_in, 1: full Kv), mean over the window
+               "blend_mean": float(np.mean(w[keep])) if w is not None else float("nan")}
+        for b in sizes:
+            row[f"outside_b{b:g}"] = integral(t[keep], flags[b][keep].astype(float))
+            row[f"excursion_b{b:g}"] = float(distance[b][keep].max())
+            inside = ~flags[b]
+            row[f"entry_b{b:g}"] = float(t[np.argmax(inside)]) if inside.any() else float("nan")
+        out[window] = row
+    return out
+
+
+def _labels(job: Job, window: str, status: str, wall: float) -> dict:
+    return {"task": job.task, "study": job.study, "controller": job.controller, "q": job.q, "layer": job.layer,
+            "size": job.size, "speed": job.speed, "seed": job.seed, "step": job.step,
+            "layer_factor": job.layer_factor, "window": window, "status": status, "wall_s": wall}
+
+
+def run_job(job: Job) -> list[dict]:
+    """One run alone (``rt.build`` + ``Simulator``, no sweep engine): the study's rows of it."""
+    import regiontrack as rt
     from regiontrack.simulation import Simulator
 
     start = time.perf_counter()
     system = rt.build(job.config)
     results = Simulator(system, cache_dir=job.cache_dir, progress=False).run()
     wall = time.perf_counter() - start
-    flags, distance = excursions(job.base, results, job.sizes)
-    t = results.t
-    tau = results.outputs["tau_applied"]
-    w = _blend_samples(system, results)
+    per_window = window_metrics(system, system.config, results, job.base, job.sizes)
+    return [_labels(job, window, results.status, wall) | per_window[window] for window, _ in WINDOWS]
+
+
+def sweep_metrics(system, config, results, options) -> dict:
+    """The ``energy`` reducer of the sweep engine (``regiontrack.sweep.engine.REDUCERS``): the
+    columns ``<window>.<metric>`` of one run, computed on the worker; ``options``: base (the
+    task's resolved config, whose regions the excursions are measured from) and sizes (the
+    region sizes b of the excursion columns)."""
+    per_window = window_metrics(system, config, results, options["base"], options["sizes"])
+    return {f"{window}.{k}": v for window, row in per_window.items() for k, v in row.items()}
+
+
+# ----------------------------------------------------------------------------- on the sweep engine
+def job_sweep(task: str, jobs: list[Job], base_path: Path, name: str) -> dict:
+    """The sweep of one task's runs: run i is ``jobs[i]``, a ``zip`` over the top-level config blocks
+    that some run changes (each run's whole block), with the ``energy`` reducer."""
+    def plain(data):
+        return json.loads(json.dumps(data, default=_json_default))
+
+    configs = [plain(job.config) for job in jobs]
+    base = plain(load_base(base_path))          # what the sweep file's base resolves to
+    changed = [key for key in base if key != "name" and any(cfg[key] != base[key] for cfg in configs)]
+    return {"name": name, "description": f"regiontrack study energy, task {task}: {len(jobs)} runs",
+            "base": str(base_path), "seed": 0, "runs": 1,
+            "zip": {key: [cfg[key] for cfg in configs] for key in changed},
+            "reduce": {"name": "energy", "options": {"base": plain(jobs[0].base), "sizes": list(jobs[0].sizes)}}}
+
+
+def rows_from_frame(frame, jobs: list[Job]) -> list[dict]:
+    """The study's rows (two per run: windows) from a sweep's rows (run_id i = jobs[i])."""
+    by_id = {int(r["run_id"]): r for r in frame.to_dict("records")}
     rows = []
-    for window, t_from in (("run", 0.0), ("steady", STEADY_FROM)):
-        m = energy_metrics(system.config, results, t_from=t_from, tolerance=TOLERANCE)
-        keep = t >= t_from - 1e-12
-        row = {"task": job.task, "study": job.study, "controller": job.controller, "q": job.q, "layer": job.layer,
-               "size": job.size,
-               "speed": job.speed, "seed": job.seed, "step": job.step, "layer_factor": job.layer_factor,
-               "window": window, "status": results.status, "wall_s": wall,
-               "energy_thrust15": m["energy_thrust15"], "energy_tau2": m["energy_tau2"],
-               "energy_abs_tau": integral(t[keep], np.sum(np.abs(tau[keep]), axis=1)),
-               "peak_thrust": m["peak_thrust"], "saturated_fraction": m["saturated_fraction"],
-               "duration_s": m["duration_s"],
-               # the scheduled law's blend (0: inner damping Kv_in, 1: full Kv), mean over the window
-               "blend_mean": float(np.mean(w[keep])) if w is not None else float("nan")}
-        for b in job.sizes:
-            row[f"outside_b{b:g}"] = integral(t[keep], flags[b][keep].astype(float))
-            row[f"excursion_b{b:g}"] = float(distance[b][keep].max())
-            inside = ~flags[b]
-            row[f"entry_b{b:g}"] = float(t[np.argmax(inside)]) if inside.any() else float("nan")
-        rows.append(row)
+    for i, job in enumerate(jobs):
+        r = by_id.get(i)
+        if r is None:
+            continue
+        for window, _ in WINDOWS:
+            prefix = f"{window}."
+            values = {k[len(prefix):]: v for k, v in r.items() if k.startswith(prefix)}
+            if not values:   # no results (failed to build): the columns of the others, as NaN
+                values = {k[len(prefix):]: float("nan") for k in frame.columns if k.startswith(prefix)}
+            rows.append(_labels(job, window, r["status"], float(r["wall_s"])) | values)
     return rows
+
+
+def run_on_engine(jobs: list[Job], task_paths: dict[str, Path], sweep_dir: Path, *, workers: int,
+                  cache_dir, resume: bool, quick: bool) -> tuple[list[dict], str]:
+    """Run every job on the sweep engine, a sweep per task; (rows, status of the worst sweep)."""
+    import regiontrack as rt
+    from regiontrack.sweep.spec import load_sweep_file
+
+    rows, status = [], "completed"
+    for task, path in task_paths.items():
+        mine = [j for j in jobs if j.task == task]
+        if not mine:
+            continue
+        name = f"energy_{task}" + ("_quick" if quick else "")
+        sweep = load_sweep_file(job_sweep(task, mine, path, name), check_values=False)
+        out = rt.run_sweep(sweep, sweep_dir / task, workers=workers, resume=resume, cache_dir=cache_dir,
+                           summary=False)
+        print(f"  {task}: {out.stats['runs_done']} runs in {out.stats['wall_s']:.0f} s "
+              f"({out.stats['groups']} compiled groups) -> {sweep_dir / task}", flush=True)
+        rows += rows_from_frame(out.frame, mine)
+        if out.status != "completed":
+            status = out.status
+    return rows, status
 
 
 def _blend_samples(system, results):
@@ -587,6 +668,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         help="compiled-C cache (default: a temporary directory, removed at the end)")
     parser.add_argument("--report-only", action="store_true",
                         help="re-render the report and figures from the CSV of a previous run")
+    parser.add_argument("--sweep-dir", type=Path, default=None,
+                        help="where the sweep engine writes each task's rows (default: "
+                             "results/sweeps/energy[_quick] under the current directory)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue an interrupted study: run only the runs missing from --sweep-dir")
     return parser
 
 
@@ -636,19 +722,19 @@ def _main(args) -> int:
         tmp = tempfile.TemporaryDirectory(prefix="rt-energy-") if args.cache_dir is None else None
         cache_dir = tmp.name if tmp else str(args.cache_dir)
         jobs = plan_jobs(plan, bases, cache_dir)
-        print(f"{len(jobs)} runs on {args.jobs} process(es)", flush=True)
-        rows = []
+        sweep_dir = args.sweep_dir or Path("results") / "sweeps" / prefix
+        print(f"{len(jobs)} runs on the sweep engine ({args.jobs} worker(s)), rows in {sweep_dir}", flush=True)
         try:
-            with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-                for k, result in enumerate(pool.map(run_job, jobs), 1):
-                    rows.extend(result)
-                    if k % 10 == 0 or k == len(jobs):
-                        print(f"  {k}/{len(jobs)} runs, {time.perf_counter() - start:.0f} s", flush=True)
+            rows, status = run_on_engine(jobs, _task_paths(), sweep_dir, workers=args.jobs, cache_dir=cache_dir,
+                                         resume=args.resume, quick=args.quick)
         finally:
-            if rows:
-                write_csv(csv_path, rows)     # whatever was computed is kept
             if tmp is not None:
                 tmp.cleanup()
+        if status != "completed":
+            print(f"the study is {status}: its rows are kept in {sweep_dir}; continue with --resume",
+                  file=sys.stderr)
+            return 130 if status == "interrupted" else 1
+        write_csv(csv_path, rows)
         runs, wall = len(jobs), time.perf_counter() - start
     bad = sorted({(r["task"], r["controller"], r["speed"], r["seed"], r["status"]) for r in rows
                   if r["status"] != "completed"})
