@@ -158,14 +158,20 @@ def _accepted(config: dict, candidates: list[str]) -> list[str]:
     from ..parametric import symbolize
 
     marked = list(config.get("parameters") or [])
+
+    def accepts(keys) -> bool:
+        try:
+            symbolize(load_config(dict(config, parameters=marked + keys)))
+        except (ConfigError, ValueError):
+            return False
+        return True
+
+    if not candidates or accepts(candidates):   # the usual case: one trial
+        return list(candidates)
     accepted: list[str] = []
     for key in candidates:
-        trial = dict(config, parameters=marked + accepted + [key])
-        try:
-            symbolize(load_config(trial))
-        except (ConfigError, ValueError):
-            continue
-        accepted.append(key)
+        if accepts(accepted + [key]):
+            accepted.append(key)
     return accepted
 
 
