@@ -350,11 +350,15 @@ def symbolize(cfg):
 def _structural_conflicts(cfg, marked: set[str]) -> list[tuple[str, str]]:
     """Marks the build cannot honour without baking a default (say so instead of guessing)."""
     problems = []
-    robust = cfg.adaptation.leakage is not None or cfg.adaptation.projection is not None
+    # leakage targets and fractional projection bounds ([a, b] x nominal) are built from the values;
+    # absolute bounds (name: [lo, hi]) are not
+    projection = cfg.adaptation.projection
+    robust = cfg.adaptation.leakage is not None or (projection is not None and not isinstance(projection.bounds, dict))
     if robust and any(p.startswith(("adaptation.", "vehicle.parameters")) for p in marked):
         problems.append(("parameters", "adaptation and vehicle parameters cannot be runtime parameters together "
-                                       "with adaptation.leakage or adaptation.projection (their targets and "
-                                       "bounds are built from those values)"))
+                                       "with adaptation.leakage or fractional adaptation.projection.bounds "
+                                       "(their targets and bounds are built from those values; absolute "
+                                       "bounds name: [lo, hi] can)"))
     kind = cfg.controller.type
     if kind in ("point", "smc", "stsmc") and any(p.startswith("regions") for p in marked):
         problems.append(("parameters", f"controller.type {kind} shrinks the regions at build time: "
@@ -365,9 +369,6 @@ def _structural_conflicts(cfg, marked: set[str]) -> list[tuple[str, str]]:
         what = f"controller.type {kind}" if kind in ("smc", "stsmc") else "controller.damping_schedule"
         problems.append(("parameters", f"with {what} the gains and vehicle parameters are built in: "
                                        "they cannot be runtime parameters"))
-    if cfg.plant.current is not None and any(p.startswith("vehicle.parameters") for p in marked):
-        problems.append(("parameters", "with plant.current the rigid-body mass is split at build time: "
-                                       "vehicle parameters cannot be runtime parameters with it"))
     return problems
 
 

@@ -121,7 +121,9 @@ def _added_mass(cfg: Config, model: VehicleModel, p_true) -> list[float]:
             raise ConfigError([("plant.added_mass", f"differs from the vehicle's own added mass {own} "
                                                     "(vehicle.structure.added_mass); leave plant.added_mass out")])
         added_mass = own
-    M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(p_true)))).ravel() - np.array(added_mass)
+    # checked at the config's values (with vehicle runtime parameters p_true is symbolic)
+    M_RB = np.array(ca.evalf(ca.diag(model.mass_matrix(ca.DM(model.parameter_values))))).ravel() \
+        - np.array(added_mass)
     if np.any(M_RB <= 0):
         raise ConfigError([("plant.added_mass", f"exceeds the vehicle's mass matrix: M - M_A = {list(M_RB)} "
                                                 "must be positive (the rigid-body part)")])
