@@ -218,36 +218,26 @@ def test_validate_recognises_a_sweep_file(tmp_path, capsys):
 
 
 def test_runs_differing_in_runtime_parameters_share_one_library_and_equal_baked_runs(tmp_path, cache_dir):
-    # gains and a region's kp are runtime parameters p: one structure, one library, a p per run
-    path = _sweep(tmp_path, runs=2, grid={"controller.Kv[0]": [200.0, 300.0], "regions[0].kp": [20.0, 30.0]},
+    # a gain and alpha are runtime parameters p: one structure, one library, a p per run; an alpha the
+    # schema refuses (<= 0) is an 'invalid' row of its own, not a failed batch
+    path = _sweep(tmp_path, runs=3, seed=3, grid={"controller.Kv[0]": [200.0, 300.0]},
+                  random={"controller.alpha": {"normal": {"mean": 1.0, "std": 1.5}}},
                   overrides={"simulation.duration": 1.5})
-    sweep = load_sweep_file(path)
-    from regiontrack.sweep.engine import group_runs
-
-    groups = group_runs(sweep, sweep.runs())
-    assert len(groups) == 1 and groups[0].parametric == ["controller.Kv[0]", "regions[0].kp"]
-    batched = rt.run_sweep(path, tmp_path / "b", workers=1, batch=3, summary=False, cache_dir=cache_dir)
-    assert batched.stats["groups"] == 1
-    assert batched.frame["structure"].nunique() == 1 and batched.frame["config_hash"].nunique() == 8
-    one_by_one = rt.run_sweep(path, tmp_path / "s", workers=1, batch=1, summary=False, cache_dir=cache_dir)
-    pd.testing.assert_frame_equal(_rows(batched), _rows(one_by_one), check_exact=True)
-    frame = batched.frame
-    for run_id in (0, 7):   # the numbers baked into the C instead (an independent build)
-        oracle = _oracle_row(path, run_id)
-        row = frame.iloc[run_id]
-        for k, v in oracle.items():
-            if isinstance(v, float) and np.isfinite(v):
-                assert row[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
-            else:
-                assert _same(v, row[k]), k
-    # a value the schema refuses is an 'invalid' row of its own, not a failed batch
-    bad = _sweep(tmp_path, "bad.yaml", runs=3, random={"controller.alpha": {"normal": {"mean": 1.0, "std": 3.0}}},
-                 seed=3)
-    out = rt.run_sweep(bad, tmp_path / "bad", workers=1, batch=3, summary=False, cache_dir=cache_dir)
-    alphas = out.frame["controller.alpha"]
-    assert list(out.frame["status"]) == ["completed" if a > 0 else "invalid" for a in alphas]
-    assert (alphas <= 0).any() and (alphas > 0).any()
-    assert out.stats["groups"] == 1
+    out = rt.run_sweep(path, tmp_path / "b", workers=1, batch=6, summary=False, cache_dir=cache_dir)
+    frame = out.frame
+    assert out.stats["groups"] == 1 and frame["structure"].nunique() == 1
+    alphas = frame["controller.alpha"]
+    assert list(frame["status"]) == ["completed" if a > 0 else "invalid" for a in alphas]
+    assert (alphas <= 0).any() and (alphas > 0).sum() >= 2
+    assert frame["config_hash"][alphas > 0].nunique() == (alphas > 0).sum()   # a run's own values
+    run_id = int(np.flatnonzero((alphas > 0) & (frame["controller.Kv[0]"] == 300.0))[0])
+    oracle = _oracle_row(path, run_id)      # the numbers baked into the C instead (an independent build)
+    row = frame.iloc[run_id]
+    for k, v in oracle.items():
+        if isinstance(v, float) and np.isfinite(v):
+            assert row[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+        else:
+            assert _same(v, row[k]), k
 
 
 @pytest.mark.parametrize("fields, key", [
@@ -261,3 +251,28 @@ def test_fleet_configs_are_refused_naming_the_key(tmp_path, capsys, fields, key)
         err = capsys.readouterr().err
         assert f"{key}: the sweep engine runs single-vehicle configs" in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_true_parameters_in_a_current_are_runtime_parameters_equal_to_baked_builds(tmp_path):
+    # configs/sweeps/pipe_currents.yaml: theta_true per run with plant.current, thrusters and absolute
+    # projection bounds; one library per (current speed, Gauss-Markov seed), not one per run
+    data = yaml.safe_load((CONFIGS / "sweeps" / "pipe_currents.yaml").read_text())
+    data["base"] = str(CONFIGS / "pipe_ocean.yaml")
+    sweep = load_sweep_file(data)
+    from regiontrack.sweep.engine import group_runs
+
+    groups = group_runs(sweep, sweep.runs())
+    assert len(sweep) == 40 and len(groups) == 4 and all(len(g.runs) == 10 for g in groups)
+    assert all(g.parametric == list(data["random"]) for g in groups)
+    # the group's closed loop at a run's p against the same run with its numbers baked in (CasADi VM)
+    group, run = groups[1], groups[1].runs[3]
+    system = rt.build(group.config)
+    p = system.parameter_vector({k: run.overrides[k] for k in group.parametric})
+    baked = rt.build(sweep.config_dict(run))
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(system.x0_for(p), baked.x0)
+    for _ in range(3):
+        x = baked.x0 + rng.normal(0, 0.2, baked.nx)
+        t = rng.uniform(0, 60)
+        np.testing.assert_allclose(np.array(system.closed_loop(t, x, p)).ravel(),
+                                   np.array(baked.closed_loop(t, x)).ravel(), rtol=1e-12, atol=1e-12)

@@ -1,18 +1,18 @@
-# How often does the vehicle leave the shrinking pipe region in a 0.2 m/s cross current when the
-# true parameters are off by up to 30 % from the nominal model?  configs/pipe_ocean.yaml (current,
-# ODIN thrusters, projection) with theta_true drawn per run, uniform within +-30 % of the nominal
-# values, theta_hat(0) = half the nominal values (the config's convention, now of the nominal model,
-# not of the truth), and the Gauss-Markov part of the current seeded per run.
+# How often does the vehicle leave the shrinking pipe region in a cross current when the true
+# parameters are off by up to 30 % from the nominal model?  configs/pipe_ocean.yaml (current,
+# ODIN thrusters, projection) in 0.1 and 0.2 m/s cross currents, two Gauss-Markov realisations
+# each, theta_true drawn per run uniform within +-30 % of the nominal values, theta_hat(0) = half
+# the nominal values (the config's convention, now of the nominal model, not of the truth).
 #   regiontrack sweep configs/sweeps/pipe_currents.yaml --out results/sweeps/pipe_currents
-# Every run has its own true parameters, which are baked into the generated C today, so every run
-# is a structure group of its own and compiles once (on the workers, in parallel); see docs/sweeps.md.
+# The true parameters are runtime parameters p of the compiled C (the sweep marks them, see
+# docs/sweeps.md): the 40 runs compile 4 libraries, one per current speed and Gauss-Markov seed
+# (the current's table is baked into the C), not one per run.
 name: pipe_currents
-description: "configs/pipe_ocean.yaml in a 0.2 m/s cross current, theta_true within +-30 % of nominal, over seeds"
+description: "configs/pipe_ocean.yaml in 0.1 and 0.2 m/s cross currents, theta_true within +-30 % of nominal, over seeds"
 base: ../pipe_ocean.yaml
 seed: 13
-runs: 40
+runs: 10
 overrides:
-  plant.current.velocity: [0.0, 0.2, 0.0]          # m/s across the pipe axis
   adaptation.initial_estimate:                       # theta_hat(0) = 0.5 x nominal (configs/pipe_ocean.yaml)
     m_T: 95.23
     I_T: 3.1
@@ -23,6 +23,9 @@ overrides:
     d_Qr: 1.5
     W_minus_B: -4.905
     zgW_minus_zbB: 30.655
+grid:
+  plant.current.velocity: [[0.0, 0.1, 0.0], [0.0, 0.2, 0.0]]   # m/s across the pipe axis
+  plant.current.gauss_markov.seed: [1, 2]                      # the current's fluctuation
 random:                                              # theta_true: nominal x U(0.7, 1.3)
   vehicle.parameters.m_T: {uniform: {low: 133.322, high: 247.598}}
   vehicle.parameters.I_T: {uniform: {low: 4.34, high: 8.06}}
@@ -33,4 +36,3 @@ random:                                              # theta_true: nominal x U(0
   vehicle.parameters.d_Qr: {uniform: {low: 2.1, high: 3.9}}
   vehicle.parameters.W_minus_B: {uniform: {low: -12.753, high: -6.867}}
   vehicle.parameters.zgW_minus_zbB: {uniform: {low: 42.917, high: 79.703}}
-  plant.current.gauss_markov.seed: {seed: {}}       # an integer from the run's own seed
