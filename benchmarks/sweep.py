@@ -2,7 +2,8 @@
 
     python benchmarks/sweep.py            # 100 runs per variant, 3 rounds (~10 min on 2 shared cores)
     python benchmarks/sweep.py --quick    # 20 runs per variant, 1 round
-    python benchmarks/sweep.py --n 10000 --only pool --duration 1   # client memory at scale
+    python benchmarks/sweep.py --scale 1000     # 1,000 runs (65 s each) on a pool of 2: wall, RSS over time
+    python benchmarks/sweep.py --scale 10000    # 10,000 runs: is the client's memory flat? (~7 min idle)
 
 Runs: configs/cube.yaml (65 s, RK4 at 1 kHz, 10 ms samples) from the random initial poses of
 configs/sweeps/cube_initial_poses.yaml (the first N runs).  Every variant runs in a fresh
@@ -24,6 +25,12 @@ Variants:
 
 Also: how a worker gets a library (from the shared cache folder vs bytes sent by the client).
 Outputs: benchmarks/results/sweep.md, sweep.json, sweep_throughput.png (``--quick``: sweep_quick.*).
+
+``--scale N``: ``regiontrack sweep`` of the first N runs of cube_initial_poses (the whole command:
+expansion, grouping, a pool of 2, metrics on the workers, the Parquet and CSV writes, the summary and
+its figures) in a child process, its resident memory and that of its workers sampled every 0.5 s
+from /proc.  Outputs benchmarks/results/sweep_scale_N.md (templates/sweep_scale.md.j2),
+sweep_scale_N.json and sweep_scale_N.png (RSS against finished runs).
 """
 
 from __future__ import annotations
@@ -100,9 +107,10 @@ def run_variant(name: str, n: int) -> dict:
                     xt = XT[-1].copy()
         wall = time.perf_counter() - start
         return {"variant": name, "runs": n, "wall_s": wall, "runs_per_s": n / wall, "client_peak_rss_mib": _peak_rss_mib()}
-    options = {"rollout_loop": dict(workers=1, batch=1), "batched_serial": dict(workers=1, batch=BATCH),
-               "batched_thread": dict(workers=1, batch=BATCH, map_mode="thread"),
-               "batched_openmp": dict(workers=1, batch=BATCH, map_mode="openmp"),
+    m = min(BATCH, n)   # no padding columns when there are fewer runs than BATCH
+    options = {"rollout_loop": dict(workers=1, batch=1), "batched_serial": dict(workers=1, batch=m),
+               "batched_thread": dict(workers=1, batch=m, map_mode="thread"),
+               "batched_openmp": dict(workers=1, batch=m, map_mode="openmp"),
                "pool": dict(workers=2), "dask": dict(workers=2, dask="local")}[name]
     with tempfile.TemporaryDirectory() as tmp:
         from regiontrack.sweep.runner import default_batch
@@ -152,6 +160,13 @@ def _in_subprocess(args: list[str]) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _ratio(rows: list[dict], a: str, b: str, round_: int) -> float | None:
+    """runs/s of variant a over variant b in one round (None if either is missing)."""
+    ra = [r["runs_per_s"] for r in rows if r["variant"] == a and r["round"] == round_]
+    rb = [r["runs_per_s"] for r in rows if r["variant"] == b and r["round"] == round_]
+    return ra[0] / rb[0] if ra and rb else None
+
+
 def _report(rows: list[dict], transport: dict, args, out: Path, stem: str) -> None:
     import matplotlib
 
@@ -166,7 +181,7 @@ def _report(rows: list[dict], transport: dict, args, out: Path, stem: str) -> No
     lines = [f"# Sweep throughput ({'quick' if args.quick else 'full'} run)", "",
              f"{args.n} runs of configs/cube.yaml ({args.duration:g} s, RK4 1 kHz) from random initial poses per variant, "
              f"{args.rounds} round(s), variants in turn within each round; median runs/s over rounds. "
-             f"Measured on the shared 2-core machine (about 8 engineers working at once): absolute numbers are "
+             f"Measured on a 2-core machine (shared with other jobs unless the load says otherwise): absolute numbers are "
              f"noisy, the ratios are side by side. Machine load at start: {args.load}.", "",
              "| variant | runs/s (median) | per round | x Simulator loop | per-run time beyond the compiled "
              "simulation | client peak RSS (MiB) |", "| --- | ---: | --- | ---: | ---: | ---: |"]
@@ -181,9 +196,26 @@ def _report(rows: list[dict], transport: dict, args, out: Path, stem: str) -> No
               f"(checksum + load) {transport['from_shared_folder_s'] * 1e3:.1f} ms, from bytes sent by the client "
               f"(write + checksum + load) {transport['from_client_bytes_s'] * 1e3:.1f} ms. Both are once per group "
               "and worker; the engine uses the folder when its checksum matches and the bytes otherwise."]
-    if "pool" in med and "batched_serial" in med:
-        lines.append(f"\nPool of 2 / one process (batched): {med['pool'] / med['batched_serial']:.2f}x; "
-                     + (f"Dask LocalCluster of 2 / pool of 2: {med['dask'] / med['pool']:.2f}x." if "dask" in med else ""))
+    lines += ["", "Targets of issue 13 (ratios taken within each round, side by side; median over rounds):", "",
+              "| target | per round | median | met |", "| --- | --- | ---: | --- |"]
+    for label, num, den, ok in (
+            ("pool of 2 / one process (batched serial) >= 1.6", "pool", "batched_serial", lambda x: x >= 1.6),
+            ("Dask LocalCluster of 2 / pool of 2 >= 1 / 1.3 = 0.77", "dask", "pool", lambda x: x >= 1 / 1.3),
+            ("per-run time beyond the compiled simulation (batched serial) <= 25 %", "compiled_only",
+             "batched_serial", None)):
+        per_round = [_ratio(rows, num, den, r) for r in sorted({row["round"] for row in rows})]
+        per_round = [x for x in per_round if x is not None]
+        if not per_round:
+            continue
+        if ok is None:   # overhead = floor / variant - 1
+            values = [100 * (x - 1) for x in per_round]
+            m = statistics.median(values)
+            lines.append(f"| {label} | {', '.join(f'{v:.0f} %' for v in values)} | {m:.0f} % | "
+                         f"{'yes' if m <= 25 else 'no'} |")
+        else:
+            m = statistics.median(per_round)
+            lines.append(f"| {label} | {', '.join(f'{v:.2f}' for v in per_round)} | {m:.2f} | "
+                         f"{'yes' if ok(m) else 'no'} |")
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     (out / f"{stem}.json").write_text(json.dumps({"rows": rows, "transport": transport, "median_runs_per_s": med},
                                                  indent=2))
@@ -199,6 +231,118 @@ def _report(rows: list[dict], transport: dict, args, out: Path, stem: str) -> No
     print("\n".join(lines))
 
 
+# ----------------------------------------------------------------------------- --scale N
+def _rss_mib(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as fh:
+                out += [int(c) for c in fh.read().split()]
+    except OSError:
+        pass
+    return out
+
+
+def _finished_runs(out_dir: Path) -> int:
+    """Rows on disk so far (Parquet parts' metadata; no row data is read)."""
+    import pyarrow.parquet as pq
+
+    n = 0
+    for part in (out_dir / "runs").glob("part-*.parquet"):
+        try:
+            n += pq.ParquetFile(part).metadata.num_rows
+        except Exception:   # a part being renamed into place
+            pass
+    return n
+
+
+def scale(n: int, workers: int, out: Path) -> dict:
+    """Run the first ``n`` runs of cube_initial_poses with ``regiontrack sweep`` and sample its memory."""
+    import yaml
+
+    data = yaml.safe_load(SWEEP.read_text())
+    data["base"] = str(ROOT / "configs/cube.yaml")
+    data["runs"] = n
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    with tempfile.TemporaryDirectory(prefix="rt-sweep-scale-") as tmp:
+        sweep_file = Path(tmp) / "sweep.yaml"
+        sweep_file.write_text(yaml.safe_dump(data))
+        warm = Path(tmp) / "warm.yaml"                      # the library in the cache before the clock starts
+        warm.write_text(yaml.safe_dump(dict(data, runs=2)))
+        subprocess.run([sys.executable, "-m", "regiontrack", "sweep", str(warm), "--out", str(Path(tmp) / "w"),
+                        "--workers", "1", "--quiet"], check=True, capture_output=True)
+        rows_dir = Path(tmp) / "out"
+        command = [sys.executable, "-m", "regiontrack", "sweep", str(sweep_file), "--out", str(rows_dir),
+                   "--workers", str(workers), "--quiet"]
+        start = time.perf_counter()
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        samples = []
+        while proc.poll() is None:
+            kids = _children(proc.pid)
+            samples.append({"t_s": time.perf_counter() - start, "client_mib": _rss_mib(proc.pid),
+                            "workers_mib": sum(_rss_mib(k) for k in kids), "rows": _finished_runs(rows_dir)})
+            time.sleep(0.5)
+        wall = time.perf_counter() - start
+        stdout, stderr = proc.communicate()
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(command)} failed ({proc.returncode}):\n{stderr[-3000:]}")
+        manifest = json.loads((rows_dir / "sweep.json").read_text())
+        size = sum(f.stat().st_size for f in (rows_dir / "runs").glob("*.parquet"))
+    stats = manifest.get("last_invocation", {})
+    client = [s["client_mib"] for s in samples if s["client_mib"] > 0]
+    # flat memory: the client's RSS while the second half of the rows is written against the first
+    # half (the end, summary and figures, after the last row, is reported by the maximum)
+    half = [s for s in samples if n / 2 <= s["rows"] < n and s["client_mib"] > 0]
+    first = [s for s in samples if 0 < s["rows"] < n / 2 and s["client_mib"] > 0]
+    return {"runs": n, "workers": workers, "wall_s": wall, "engine_wall_s": stats.get("wall_s"),
+            "runs_per_s": n / wall, "client_rss_mib": {"max": max(client, default=0.0),
+                                                       "median_first_half": statistics.median(
+                                                           [s["client_mib"] for s in first]) if first else None,
+                                                       "median_second_half": statistics.median(
+                                                           [s["client_mib"] for s in half]) if half else None},
+            "workers_rss_max_mib": max((s["workers_mib"] for s in samples), default=0.0),
+            "parquet_bytes": size, "statuses": stats.get("status"), "samples": samples,
+            "load_at_start": load, "command": f"regiontrack sweep SWEEP --out DIR --workers {workers} --quiet"}
+
+
+def scale_report(result: dict, out: Path) -> None:
+    import jinja2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stem = f"sweep_scale_{result['runs']}"
+    (out / f"{stem}.json").write_text(json.dumps(result, indent=1) + "\n")
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(ROOT / "benchmarks/templates")),
+                             undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+    env.filters["f"] = lambda x, d=1: "n/a" if x is None else f"{x:.{d}f}"
+    (out / f"{stem}.md").write_text(env.get_template("sweep_scale.md.j2").render(r=result, stem=stem))
+    samples = result["samples"]
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot([s["rows"] for s in samples], [s["client_mib"] for s in samples], label="client (regiontrack sweep)")
+    ax.plot([s["rows"] for s in samples], [s["workers_mib"] for s in samples], label=f"{result['workers']} workers (sum)")
+    ax.set_xlabel("finished runs (rows on disk)")
+    ax.set_ylabel("resident memory (MiB)")
+    ax.set_title(f"{result['runs']} runs of configs/cube.yaml (65 s each), pool of {result['workers']}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / f"{stem}.png", dpi=110)
+    print((out / f"{stem}.md").read_text())
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true")
@@ -207,6 +351,9 @@ def main() -> int:
     parser.add_argument("--only", nargs="*", choices=VARIANTS, help="variants to run (default all)")
     parser.add_argument("--duration", type=float, default=65.0, help="simulated seconds per run (default 65)")
     parser.add_argument("--out", default=str(ROOT / "benchmarks/results"))
+    parser.add_argument("--scale", type=int, metavar="N",
+                        help="time `regiontrack sweep` of N runs on a pool and sample its memory (see above)")
+    parser.add_argument("--workers", type=int, default=2, help="pool size for --scale (default 2)")
     parser.add_argument("--variant", help=argparse.SUPPRESS)
     parser.add_argument("--transport", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -217,6 +364,11 @@ def main() -> int:
         return 0
     if args.transport:
         print(json.dumps(library_transport()))
+        return 0
+    if args.scale:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        scale_report(scale(args.scale, args.workers, out), out)
         return 0
     args.n = args.n or (20 if args.quick else 100)
     args.rounds = args.rounds or (1 if args.quick else 3)
