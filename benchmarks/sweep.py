@@ -267,13 +267,15 @@ def _finished_runs(out_dir: Path) -> int:
     return n
 
 
-def scale(n: int, workers: int, out: Path) -> dict:
+def scale(n: int, workers: int, out: Path, duration: float = 65.0) -> dict:
     """Run the first ``n`` runs of cube_initial_poses with ``regiontrack sweep`` and sample its memory."""
     import yaml
 
     data = yaml.safe_load(SWEEP.read_text())
     data["base"] = str(ROOT / "configs/cube.yaml")
     data["runs"] = n
+    if duration != 65.0:
+        data.setdefault("overrides", {})["simulation.duration"] = duration
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     with tempfile.TemporaryDirectory(prefix="rt-sweep-scale-") as tmp:
         sweep_file = Path(tmp) / "sweep.yaml"
@@ -305,7 +307,7 @@ def scale(n: int, workers: int, out: Path) -> dict:
     # half (the end, summary and figures, after the last row, is reported by the maximum)
     half = [s for s in samples if n / 2 <= s["rows"] < n and s["client_mib"] > 0]
     first = [s for s in samples if 0 < s["rows"] < n / 2 and s["client_mib"] > 0]
-    return {"runs": n, "workers": workers, "wall_s": wall, "engine_wall_s": stats.get("wall_s"),
+    return {"runs": n, "workers": workers, "duration_s": duration, "wall_s": wall, "engine_wall_s": stats.get("wall_s"),
             "runs_per_s": n / wall, "client_rss_mib": {"max": max(client, default=0.0),
                                                        "median_first_half": statistics.median(
                                                            [s["client_mib"] for s in first]) if first else None,
@@ -323,7 +325,7 @@ def scale_report(result: dict, out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    stem = f"sweep_scale_{result['runs']}"
+    stem = f"sweep_scale_{result['runs']}" + (f"_{result['duration_s']:g}s" if result["duration_s"] != 65.0 else "")
     (out / f"{stem}.json").write_text(json.dumps(result, indent=1) + "\n")
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(ROOT / "benchmarks/templates")),
                              undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
@@ -335,7 +337,8 @@ def scale_report(result: dict, out: Path) -> None:
     ax.plot([s["rows"] for s in samples], [s["workers_mib"] for s in samples], label=f"{result['workers']} workers (sum)")
     ax.set_xlabel("finished runs (rows on disk)")
     ax.set_ylabel("resident memory (MiB)")
-    ax.set_title(f"{result['runs']} runs of configs/cube.yaml (65 s each), pool of {result['workers']}", fontsize=9)
+    ax.set_title(f"{result['runs']} runs of configs/cube.yaml ({result['duration_s']:g} s each), pool of "
+                 f"{result['workers']}", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -368,7 +371,7 @@ def main() -> int:
     if args.scale:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        scale_report(scale(args.scale, args.workers, out), out)
+        scale_report(scale(args.scale, args.workers, out, args.duration), out)
         return 0
     args.n = args.n or (20 if args.quick else 100)
     args.rounds = args.rounds or (1 if args.quick else 3)
