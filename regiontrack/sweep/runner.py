@@ -68,8 +68,12 @@ class _Serial:
         return future
 
     def as_completed(self, futures):
-        for future in futures:
+        futures = list(futures)
+        futures.reverse()
+        while futures:                 # a finished future is dropped here once yielded (client memory)
+            future = futures.pop()
             task, data = future.task
+            del future.task
             try:
                 future.set_result(run_batch(task, data))
             except Exception as exc:   # KeyboardInterrupt is not caught: it stops the sweep
@@ -137,6 +141,7 @@ class _Pool(_Serial):
 
     def as_completed(self, futures):
         pending = set(futures)
+        futures.clear()                # no reference to a finished future (and its rows) stays here
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             yield from done
@@ -325,7 +330,7 @@ def _execute(executor, tasks, store, bar) -> list[int]:
             attempts[i] += 1
             futures[executor.submit(task, data)] = i
         for future in executor.as_completed(list(futures)):
-            i = futures[future]
+            i = futures.pop(future)    # a finished batch's rows are held only until the store has them
             try:
                 rows = future.result()
             except KeyboardInterrupt:
