@@ -49,7 +49,6 @@ import os
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -60,13 +59,14 @@ sys.path.insert(0, str(ROOT))
 from regiontrack.study.variants import (  # noqa: E402  (the task-config transforms, shared with `regiontrack study energy`)
     GM_FRACTION, GM_TIME_CONSTANT, TOLERANCE, check_base, current_section, excursions, far_field_stiffness,
     integral, position_region, region_size, transition, with_region_size)
+from regiontrack.study import paper_law  # noqa: E402  (the per-run numbers, also the sweep engine's reducer)
 
 TASKS = {"cube": ROOT / "configs/cube_ocean.yaml", "pipe": ROOT / "configs/pipe_ocean.yaml"}
 KINDS: dict[str, str] = {}   # task -> what its region size b means (filled in from the configs)
 SPEEDS = [0.0, 0.05, 0.1, 0.2, 0.3]
 SIZES = [0.02, 0.05, 0.1, 0.2, 0.3, 0.5]
 SEEDS = 3
-STEADY_FROM = 20.0        # s
+STEADY_FROM = paper_law.STEADY_FROM   # s
 
 QUICK_SPEEDS = [0.0, 0.1, 0.3]
 QUICK_SIZES = [0.02, 0.1]
@@ -111,37 +111,54 @@ def run_config(base: dict, controller: str, size: float | None, speed: float, se
 
 
 # ----------------------------------------------------------------------------- running
+LABELS = ("task", "study", "controller", "size", "delta", "speed", "seed", "remedy")
+
+
 def run_job(job: dict) -> list[dict]:
+    """One run alone (rt.build + Simulator, no sweep engine): its rows (windows run and steady)."""
     import regiontrack as rt
-    from regiontrack.metrics import energy_metrics, pipe_clearance
     from regiontrack.simulation import Simulator
 
     start = time.perf_counter()
     system = rt.build(job["config"])
     results = Simulator(system, cache_dir=job["cache_dir"], progress=False).run()
     wall = time.perf_counter() - start
-    rows = []
     own = job["size"] if job["controller"] == "region" else region_size(job["base"])
-    sizes = sorted(set(job["sizes"]) | {own})
-    flags, distance = excursions(job["base"], results, sizes)
-    for window, t_from in (("run", 0.0), ("steady", STEADY_FROM)):
-        m = energy_metrics(system.config, results, t_from=t_from, tolerance=TOLERANCE)
-        row = {k: job[k] for k in ("task", "study", "controller", "size", "delta", "speed", "seed", "remedy")}
-        row.update(window=window, status=results.status, wall_s=wall, **m)
-        keep = results.t >= t_from - 1e-12
-        for b in job["sizes"]:
-            row[f"outside_b{b:g}"] = integral(results.t[keep], flags[b][keep].astype(float))
-        # the run's own region (point tracker, PD: the task region), as exact distances
-        row["time_outside_s"] = integral(results.t[keep], flags[own][keep].astype(float))
-        row["fraction_outside"] = row["time_outside_s"] / max(m["duration_s"], 1e-300)
-        row["max_excursion"] = float(distance[own][keep].max())
-        clearance = pipe_clearance(system.config, results.eta)
-        row["min_clearance_m"] = float(clearance.min()) if clearance is not None else float("nan")
-        ratio = results.theta_hat / system.theta_true
-        row["theta_ratio_min"] = float(ratio.min())
-        row["theta_ratio_max"] = float(ratio.max())
-        rows.append(row)
-    return rows
+    per_window = paper_law.window_metrics(system, system.config, results, job["base"], job["sizes"], own)
+    return [{**{k: job[k] for k in LABELS}, "window": window, "status": results.status, "wall_s": wall,
+             **per_window[window]} for window, _ in paper_law.WINDOWS]
+
+
+def run_on_engine(jobs: list[dict], task_paths: dict, sweep_dir: Path, workers: int, cache_dir: str,
+                  resume: bool, prefix: str) -> tuple[list[dict], str]:
+    """Every job on the sweep engine: a sweep per task and size list (run i = job i), the
+    ``energy_paper_law`` reducer on the workers; the rows of :func:`run_job`, in job order."""
+    import regiontrack as rt
+    from regiontrack.sweep.spec import load_sweep_file, sweep_of_configs
+
+    sets: dict[tuple, list[int]] = {}
+    for i, job in enumerate(jobs):
+        sets.setdefault((job["task"], tuple(job["sizes"])), []).append(i)
+    rows: dict[int, list[dict]] = {}
+    status = "completed"
+    for k, ((task, sizes), ids) in enumerate(sets.items()):
+        mine = [jobs[i] for i in ids]
+        reduce = {"name": "energy_paper_law", "options": {"base": mine[0]["base"], "sizes": list(sizes)}}
+        data = sweep_of_configs(f"{prefix}_{task}_{k}", task_paths[task], [j["config"] for j in mine],
+                                reduce=reduce)
+        out = rt.run_sweep(load_sweep_file(data, check_values=False), sweep_dir / f"{task}_{k}", workers=workers,
+                           resume=resume, cache_dir=cache_dir, summary=False)
+        print(f"  {task} ({len(sizes)} sizes): {out.stats['runs_done']} runs in {out.stats['wall_s']:.0f} s "
+              f"({out.stats['groups']} compiled groups)", flush=True)
+        for r in out.frame.to_dict("records"):
+            job = mine[int(r["run_id"])]
+            rows[ids[int(r["run_id"])]] = [
+                {**{key: job[key] for key in LABELS}, "window": window, "status": r["status"], "wall_s": r["wall_s"],
+                 **{c[len(window) + 1:]: v for c, v in r.items() if c.startswith(window + ".")}}
+                for window, _ in paper_law.WINDOWS]
+        if out.status != "completed":
+            status = out.status
+    return [row for i in sorted(rows) for row in rows[i]], status
 
 
 def _job(task, base, study, controller, size, speed, seed, cache_dir, sizes, delta=None, remedy="projection",
@@ -683,6 +700,9 @@ def main(argv=None) -> int:
                              "a position box or sphere with a potential_limit and plant.thrusters")
     parser.add_argument("--report-only", action="store_true",
                         help="rewrite the report and figures from the CSV files of a previous run")
+    parser.add_argument("--sweep-dir", type=Path, default=None,
+                        help="where the sweep engine writes the rows (default results/sweeps/<prefix>)")
+    parser.add_argument("--resume", action="store_true", help="run only the runs missing from --sweep-dir")
     args = parser.parse_args(argv)
     if args.configs:
         args.task_paths = {}
@@ -720,13 +740,12 @@ def main(argv=None) -> int:
         jobs += transition_jobs(task, base, QUICK_DELTA_SPEEDS if args.quick else DELTA_SPEEDS,
                                 QUICK_DELTAS if args.quick else DELTAS, seeds, cache_dir, all_sizes)
         jobs += ablation_jobs(task, base, cache_dir, ABLATION["duration"] / (2 if args.quick else 1))
-    print(f"{len(jobs)} runs on {args.jobs} process(es)", flush=True)
-    rows: list[dict] = []
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        for k, result in enumerate(pool.map(run_job, jobs), 1):
-            rows.extend(result)
-            if k % 10 == 0 or k == len(jobs):
-                print(f"  {k}/{len(jobs)} runs, {time.perf_counter() - start:.0f} s", flush=True)
+    sweep_dir = args.sweep_dir or Path("results") / "sweeps" / prefix
+    print(f"{len(jobs)} runs on the sweep engine ({args.jobs} worker(s)), rows in {sweep_dir}", flush=True)
+    rows, status = run_on_engine(jobs, args.task_paths, sweep_dir, args.jobs, cache_dir, args.resume, prefix)
+    if status != "completed":
+        print(f"the study is {status}: its rows are kept in {sweep_dir}; continue with --resume", file=sys.stderr)
+        return 130 if status == "interrupted" else 1
     elapsed = time.perf_counter() - start
     bad = [r for r in rows if r["status"] != "completed"]
     for r in bad:

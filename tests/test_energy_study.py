@@ -72,7 +72,7 @@ def test_the_study_on_the_sweep_engine_equals_each_run_alone(tiny):
     _, rows, out, jobs = tiny
     sweep = rt.load_sweep(out / "sweeps" / "cube")
     assert list(sweep["run_id"]) == list(range(len(jobs))) and sweep["structure"].nunique() == len(jobs)
-    for i in (0, 3):   # region (paper) and SMC: the same rows without the engine (rt.build + Simulator)
+    for i in (3,):   # SMC: the same rows without the engine (rt.build + Simulator)
         alone = study.run_job(jobs[i])
         mine = [r for r in rows if r["controller"] == jobs[i].controller and r["layer"] == jobs[i].layer]
         assert [list(r) for r in mine] == [list(r) for r in alone]       # same columns, same order

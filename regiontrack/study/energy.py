@@ -271,18 +271,12 @@ def sweep_metrics(system, config, results, options) -> dict:
 
 # ----------------------------------------------------------------------------- on the sweep engine
 def job_sweep(task: str, jobs: list[Job], base_path: Path, name: str) -> dict:
-    """The sweep of one task's runs: run i is ``jobs[i]``, a ``zip`` over the top-level config blocks
-    that some run changes (each run's whole block), with the ``energy`` reducer."""
-    def plain(data):
-        return json.loads(json.dumps(data, default=_json_default))
+    """The sweep of one task's runs (run i is ``jobs[i]``) with the ``energy`` reducer."""
+    from ..sweep.spec import sweep_of_configs
 
-    configs = [plain(job.config) for job in jobs]
-    base = plain(load_base(base_path))          # what the sweep file's base resolves to
-    changed = [key for key in base if key != "name" and any(cfg[key] != base[key] for cfg in configs)]
-    return {"name": name, "description": f"regiontrack study energy, task {task}: {len(jobs)} runs",
-            "base": str(base_path), "seed": 0, "runs": 1,
-            "zip": {key: [cfg[key] for cfg in configs] for key in changed},
-            "reduce": {"name": "energy", "options": {"base": plain(jobs[0].base), "sizes": list(jobs[0].sizes)}}}
+    return sweep_of_configs(name, base_path, [job.config for job in jobs],
+                            reduce={"name": "energy", "options": {"base": jobs[0].base, "sizes": list(jobs[0].sizes)}},
+                            description=f"regiontrack study energy, task {task}: {len(jobs)} runs")
 
 
 def rows_from_frame(frame, jobs: list[Job]) -> list[dict]:

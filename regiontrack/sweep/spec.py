@@ -48,7 +48,7 @@ from ..config import ConfigError, format_validation_error, load_config
 from ..config_source import SourceError, read_yaml
 from ..parametric import parse_key_path
 
-__all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file", "parse_key_path",
+__all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file", "sweep_of_configs", "parse_key_path",
            "set_key_path", "get_key_path", "STATE_KEYS"]
 
 #: key paths under these prefixes only change the initial state x0, an input of the compiled rollout
@@ -426,6 +426,24 @@ def _check_values(sweep: Sweep, origin) -> None:
     if problems:
         unique = list(dict.fromkeys(problems))
         raise ConfigError(unique, origin)
+
+
+def sweep_of_configs(name: str, base_path: str | Path, configs: list[dict], *, reduce: dict | None = None,
+                     description: str = "") -> dict:
+    """A sweep file (dict) whose run i is ``configs[i]`` (resolved config dicts of one base file): a
+    ``zip`` over the top-level blocks that some config changes from the base (each run's whole block),
+    so the engine groups, batches and resumes them like any sweep.  ``reduce``: {name, options}."""
+    def plain(data):
+        return json.loads(json.dumps(data, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
+
+    configs = [plain(c) for c in configs]
+    base = load_config(Path(base_path)).model_dump(mode="json")   # what the base file resolves to
+    changed = [key for key in base if key != "name" and any(c[key] != base[key] for c in configs)]
+    data = {"name": name, "description": description or f"{len(configs)} configs of {Path(base_path).name}",
+            "base": str(base_path), "seed": 0, "runs": 1, "zip": {key: [c[key] for c in configs] for key in changed}}
+    if reduce is not None:
+        data["reduce"] = plain(reduce)
+    return data
 
 
 def run_config(sweep_file: str | Path, run_id: int) -> dict:
