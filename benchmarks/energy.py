@@ -4,6 +4,12 @@
     python benchmarks/energy.py --quick    # reduced sweep (about a minute on 2 cores)
     python benchmarks/energy.py CONFIG...  # other task configs (see --help)
     python benchmarks/energy.py --report-only [--quick]   # rewrite report and figures from the CSVs
+    python benchmarks/energy.py --resume                  # continue an interrupted study
+
+The runs go through the sweep engine (a sweep per task and size list, rows under
+``--sweep-dir``, default results/sweeps/energy_paper_law[_quick]); the per-run numbers are
+:mod:`regiontrack.study.paper_law` (the engine's ``energy_paper_law`` reducer, computed on the
+workers).
 
 The paper argues that a region tracker saves energy because it lets the vehicle drift
 inside the region instead of fighting every small current.  This study measures it on
