@@ -141,6 +141,7 @@ def run_on_engine(jobs: list[dict], task_paths: dict, sweep_dir: Path, workers: 
     ``energy_paper_law`` reducer on the workers; the rows of :func:`run_job`, in job order."""
     import regiontrack as rt
     from regiontrack.sweep.spec import load_sweep_file, sweep_of_configs
+    from regiontrack.sweep.store import clear_sweep_folder
 
     sets: dict[tuple, list[int]] = {}
     for i, job in enumerate(jobs):
@@ -150,8 +151,10 @@ def run_on_engine(jobs: list[dict], task_paths: dict, sweep_dir: Path, workers: 
     for k, ((task, sizes), ids) in enumerate(sets.items()):
         mine = [jobs[i] for i in ids]
         reduce = {"name": "energy_paper_law", "options": {"base": mine[0]["base"], "sizes": list(sizes)}}
-        data = sweep_of_configs(f"{prefix}_{task}_{k}", task_paths[task], [j["config"] for j in mine],
-                                reduce=reduce)
+        name = f"{prefix}_{task}_{k}"
+        if not resume and clear_sweep_folder(sweep_dir / f"{task}_{k}", name):
+            print(f"  removed the rows of the previous run in {sweep_dir / f'{task}_{k}'} (--resume keeps them)")
+        data = sweep_of_configs(name, task_paths[task], [j["config"] for j in mine], reduce=reduce)
         out = rt.run_sweep(load_sweep_file(data, check_values=False), sweep_dir / f"{task}_{k}", workers=workers,
                            resume=resume, cache_dir=cache_dir, summary=False)
         print(f"  {task} ({len(sizes)} sizes): {out.stats['runs_done']} runs in {out.stats['wall_s']:.0f} s "

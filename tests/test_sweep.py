@@ -276,3 +276,20 @@ def test_true_parameters_in_a_current_are_runtime_parameters_equal_to_baked_buil
         t = rng.uniform(0, 60)
         np.testing.assert_allclose(np.array(system.closed_loop(t, x, p)).ravel(),
                                    np.array(baked.closed_loop(t, x)).ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_a_study_clears_only_its_own_sweep_folder(tmp_path):
+    from regiontrack.sweep.store import clear_sweep_folder
+
+    mine, other, plain = tmp_path / "mine", tmp_path / "other", tmp_path / "plain"
+    for folder, name in ((mine, "energy_cube"), (other, "someone_else")):
+        (folder / "runs").mkdir(parents=True)
+        (folder / "sweep.json").write_text(f'{{"name": "{name}"}}')
+    plain.mkdir()
+    (plain / "notes.txt").write_text("keep")
+    assert clear_sweep_folder(mine, "energy_cube") and not mine.exists()
+    assert clear_sweep_folder(mine, "energy_cube") is False                 # nothing there: nothing to do
+    for folder in (other, plain):
+        with pytest.raises(rt.ConfigError, match="is not the folder of sweep 'energy_cube'"):
+            clear_sweep_folder(folder, "energy_cube")
+    assert (other / "sweep.json").is_file() and (plain / "notes.txt").read_text() == "keep"

@@ -301,6 +301,7 @@ def run_on_engine(jobs: list[Job], task_paths: dict[str, Path], sweep_dir: Path,
     """Run every job on the sweep engine, a sweep per task; (rows, status of the worst sweep)."""
     import regiontrack as rt
     from regiontrack.sweep.spec import load_sweep_file
+    from regiontrack.sweep.store import clear_sweep_folder
 
     rows, status = [], "completed"
     for task, path in task_paths.items():
@@ -308,6 +309,8 @@ def run_on_engine(jobs: list[Job], task_paths: dict[str, Path], sweep_dir: Path,
         if not mine:
             continue
         name = f"energy_{task}" + ("_quick" if quick else "")
+        if not resume and clear_sweep_folder(sweep_dir / task, name):
+            print(f"  {task}: removed the rows of the previous run in {sweep_dir / task} (--resume keeps them)")
         sweep = load_sweep_file(job_sweep(task, mine, path, name), check_values=False)
         out = rt.run_sweep(sweep, sweep_dir / task, workers=workers, resume=resume, cache_dir=cache_dir,
                            summary=False)

@@ -25,7 +25,7 @@ import yaml
 from ..config import ConfigError
 from ..atomic import write_text_atomically as _write_text
 
-__all__ = ["ResultStore", "load_sweep", "read_rows"]
+__all__ = ["ResultStore", "load_sweep", "read_rows", "clear_sweep_folder"]
 
 PARTS = "runs"
 
@@ -55,6 +55,28 @@ def load_sweep(out_dir: str | Path):
     frame = table.to_pandas()
     frame = frame.drop_duplicates("run_id", keep="first").sort_values("run_id").reset_index(drop=True)
     return frame
+
+
+def clear_sweep_folder(out_dir: str | Path, name: str) -> bool:
+    """Remove ``out_dir`` if it is the output folder of a sweep called ``name`` (a study's own
+    scratch, rewritten on every fresh run); True if it was removed.  A folder of another sweep,
+    or one that is not a sweep's, is refused (ConfigError), never removed."""
+    import shutil
+
+    out_dir = Path(out_dir)
+    if not out_dir.exists():
+        return False
+    manifest = out_dir / "sweep.json"
+    try:
+        found = json.loads(manifest.read_text()).get("name") if manifest.is_file() else None
+    except (OSError, ValueError):
+        found = None
+    if found != name:
+        raise ConfigError([("--sweep-dir", f"{out_dir} exists and is not the folder of sweep {name!r} "
+                                           f"({'sweep ' + repr(found) if found else 'no sweep.json'}); "
+                                           "choose another folder")])
+    shutil.rmtree(out_dir)
+    return True
 
 
 class ResultStore:
