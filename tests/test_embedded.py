@@ -645,8 +645,10 @@ def test_exported_readme_states_only_numbers_of_its_export_json(exports, ocean_e
     data = json.loads((exports["float"].out_dir / "export.json").read_text())
     stale = em.render_readme(data) + "\n(configs/cube.yaml: 5e-7 m over 65 s; `make run-plain`: 1.5e-4 m)\n"
     assert set(_unexplained_numbers(stale, data)) == {"5e-7", "1.5e-4"}
-    changed = dict(data, host_ns_per_call=data["host_ns_per_call"] + 37.0)
-    assert _unexplained_numbers(em.render_readme(changed), data)
+    allowed = _export_json_numbers(data)
+    ns = next(x for x in range(int(data["host_ns_per_call"]) + 1, 10**9) if str(x) not in allowed)
+    changed = dict(data, host_ns_per_call=float(ns))     # a time no other number of export.json happens to equal
+    assert _unexplained_numbers(em.render_readme(changed), data) == [str(ns)]
 
 
 def test_readme_template_is_strict():
