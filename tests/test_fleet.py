@@ -235,7 +235,7 @@ def test_the_models_are_each_vehicles_own():
 
 
 # ----------------------------------------------------------------------------- the runner
-def test_fleet_config_runs_through_the_cli(tmp_path, cache_dir):
+def test_fleet_config_runs_through_the_cli(tmp_path, cache_dir, monkeypatch):
     cfg = minimal_config(
         name="fleet_cli", reference={"eta_o": ["5 - 0.1*t", -2, 3, 0, 0, 0], "scaling": ["1 + 0.2*t"] * 3 + [1, 1, 1]},
         controller={"Kv": [300, 300, 300, 20, 20, 20], "alpha": 1},
@@ -264,6 +264,18 @@ def test_fleet_config_runs_through_the_cli(tmp_path, cache_dir):
     assert set(metrics["vehicles"]) == {"vehicle 0", "vehicle 1"}
     for name in ("fleet_paths", "fleet_pairs", "fleet_region", "fleet_lyapunov"):
         assert (tmp_path / "out" / f"{name}.png").stat().st_size > 0
+    # a second run into the same folder that fails before it has results loses nothing of the first
+    before = {name: (tmp_path / "out" / name).read_bytes() for name in ("results.npz", "metrics.json", "fleet_paths.png")}
+    from regiontrack.fleet import experiment as fleet_experiment
+
+    def fail(self):
+        raise RuntimeError("simulated failure before results")
+
+    monkeypatch.setattr(fleet_experiment.FleetSimulator, "run", fail)
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        fleet_experiment.run_fleet_experiment(path, tmp_path / "out", plots=False, cache_dir=cache_dir, progress=False)
+    assert {name: (tmp_path / "out" / name).read_bytes() for name in before} == before
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".regiontrack-run-")]
 
 
 def test_divergence_names_the_vehicle():

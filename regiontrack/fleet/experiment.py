@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
 from pathlib import Path
 
 import yaml
@@ -12,7 +14,7 @@ from .. import __version__
 from ..atomic import write_text_atomically
 from ..config import load_config
 from ..diagnosis import run_size_warnings
-from ..experiment import RUN_FILES, ExperimentOutput
+from ..experiment import RUN_FILES, STAGING_PREFIX, ExperimentOutput, _remove_leftovers
 from .metrics import compute_fleet_metrics
 from .simulation import FleetSimulator
 from .system import build_fleet
@@ -24,8 +26,9 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
                          cache_dir=None, progress: bool | None = None, warn=None) -> ExperimentOutput:
     """Run a fleet config; write ``results.npz``, ``metrics.json``, ``config.resolved.yaml`` and figures.
 
-    As for a single vehicle: build before touching the folder, clear the previous run's files,
-    write every file atomically, results and metrics before figures.
+    As for a single vehicle: build before touching the folder, write into a staging folder inside
+    ``out_dir`` and replace the previous run's files only once the new run has results (a failed
+    run leaves them as they were), every file atomically, results and metrics before figures.
     """
     from .plotting import FLEET_FIGURE_NAMES
 
@@ -36,17 +39,26 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
             warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    for name in list(RUN_FILES) + [f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")]:
-        (out_dir / name).unlink(missing_ok=True)
-    resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
-    write_text_atomically(out_dir / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    results = FleetSimulator(system, cache_dir=cache_dir, progress=progress).run()
-    results.save(out_dir / "results.npz")
-    metrics = compute_fleet_metrics(config, results, system.law.weight)
-    metrics["theta_true"] = {v.name: dict(zip(system.parameter_names, map(float, v.split.true_values)))
-                             for v in system.vehicles}
-    metrics["regiontrack_version"] = __version__
-    write_text_atomically(out_dir / "metrics.json", json.dumps(metrics, indent=2))
+    _remove_leftovers(out_dir)
+    staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
+    staging.mkdir(exist_ok=True)
+    try:
+        resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
+        write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
+        results = FleetSimulator(system, cache_dir=cache_dir, progress=progress).run()
+        results.save(staging / "results.npz")
+        metrics = compute_fleet_metrics(config, results, system.law.weight)
+        metrics["theta_true"] = {v.name: dict(zip(system.parameter_names, map(float, v.split.true_values)))
+                                 for v in system.vehicles}
+        metrics["regiontrack_version"] = __version__
+        write_text_atomically(staging / "metrics.json", json.dumps(metrics, indent=2))
+        # the new run has results: they replace the previous run's, whose figures go too
+        for name in [f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")]:
+            (out_dir / name).unlink(missing_ok=True)
+        for name in RUN_FILES:
+            os.replace(staging / name, out_dir / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     figures = []
     if plots:
         from .plotting import save_fleet_figures
