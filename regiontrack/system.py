@@ -15,20 +15,20 @@ import casadi as ca
 import numpy as np
 
 from . import regions as rg
+from .baselines import pd_gravity_law, point_regions
 from .config import Config, ConfigError, load_config
 from .controller import ControlLaw, Gains, build_control_law
+from .damping import DampingSchedule
+from .environment import CurrentModel
 from .expressions import parse_expression
 from .kinematics import pitch_singularity_margin
-from .baselines import pd_gravity_law, point_regions
-from .damping import DampingSchedule
-from .sliding_mode import sliding_mode_law
-from .environment import CurrentModel
 from .lyapunov import lyapunov_function
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
 from .parametric import ParameterLayout, column, is_symbolic, symbolize
 from .plant import build_plant
 from .reference import reference_expressions
+from .sliding_mode import sliding_mode_law
 from .state import StateLayout
 from .thrusters import ThrusterModel
 
@@ -132,7 +132,7 @@ class System:
         :meth:`regiontrack.parametric.ParameterLayout.vector`."""
         return self.parameter_layout.vector(overrides, validate)
 
-    def bind(self, p=None) -> "System":
+    def bind(self, p=None) -> System:
         """This system at fixed runtime parameters ``p`` (default: the config's): its Functions
         no longer take p (they call the parametric ones with p as a constant, so the
         expressions stay those of the symbolic build), and config, regions, x0, theta_hat0 and
@@ -152,7 +152,8 @@ class System:
             for f in dataclasses.fields(self.law) if f.name not in ("t", "eta", "v", "theta_hat", "state")
             and isinstance(getattr(self.law, f.name), ca.SX)})
         return dataclasses.replace(
-            self, config=cfg, x0=x0, law=law, theta_hat0=x0[self.state.theta_hat].copy(), parameter_layout=ParameterLayout([], cfg),
+            self, config=cfg, x0=x0, law=law, theta_hat0=x0[self.state.theta_hat].copy(),
+            parameter_layout=ParameterLayout([], cfg),
             p=ca.SX(0, 1), initial_state=None, **numeric, **bound)
 
     def x0_for(self, p=None) -> np.ndarray:
@@ -397,7 +398,8 @@ def _robust_adaptation(cfg: Config, law: ControlLaw, split: ParameterSplit, gain
     from .adaptation import leak, project, resolve_bounds
 
     ad = cfg.adaptation
-    if cfg.controller.type in ("pd", "smc", "stsmc") or (ad.leakage is None and ad.projection is None) or not split.names:
+    if (cfg.controller.type in ("pd", "smc", "stsmc") or (ad.leakage is None and ad.projection is None)
+            or not split.names):
         return law
     rate = law.theta_hat_dot
     if ad.leakage is not None:

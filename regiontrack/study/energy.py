@@ -53,9 +53,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .variants import (GM_FRACTION, GM_TIME_CONSTANT, TOLERANCE, check_base, current_section, excursions,
-                       far_field_stiffness, integral, position_region, region_size, scaling_diagonal,
-                       with_region_size)
+from .variants import (
+    GM_FRACTION,
+    GM_TIME_CONSTANT,
+    TOLERANCE,
+    check_base,
+    current_section,
+    excursions,
+    far_field_stiffness,
+    integral,
+    position_region,
+    region_size,
+    scaling_diagonal,
+    with_region_size,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 TASKS = {"cube": "configs/cube_ocean.yaml", "pipe": "configs/pipe_ocean.yaml"}
@@ -186,7 +197,8 @@ def plan_jobs(plan: Plan, bases: dict[str, dict], cache_dir: str) -> list[Job]:
         sizes = sorted({round(f * b0, 12) for f in plan.size_fractions})
         h = float(base["simulation"]["step"])
 
-        def add(study, controller, size, speed, seed, q=float("nan"), layer="", step=h, layer_factor=1.0):
+        def add(study, controller, size, speed, seed, q=float("nan"), layer="", step=h, layer_factor=1.0, *,
+                task=task, base=base, sizes=sizes, h=h):
             cfg = run_config(base, controller, size, speed, seed, None if math.isnan(q) else q,
                              None if step == h else step, layer_factor, layer or "inside")
             jobs.append(Job(task, study, controller, q, layer, size, speed, seed, step, layer_factor, sizes, cfg,
@@ -419,7 +431,8 @@ def summarise(rows, plan_speeds, tasks) -> dict:
                     run = runs_of(t_rows, task, controller, q, b, u, "run", layer=layer)
                     if not steady:
                         continue
-                    point = {r["seed"]: r["energy_thrust15"] for r in runs_of(t_rows, task, "point", float("nan"), b, u)}
+                    point = {r["seed"]: r["energy_thrust15"]
+                             for r in runs_of(t_rows, task, "point", float("nan"), b, u)}
                     ratio = [r["energy_thrust15"] / point[r["seed"]] for r in steady if r["seed"] in point]
                     entries.append({
                         "controller": controller, "q": q, "layer": layer,

@@ -230,7 +230,8 @@ def _flags(map_mode: str) -> tuple[str, ...]:
     return ("-O3", "-fopenmp") if map_mode == "openmp" else ("-O3",)
 
 
-def compile_group(config: dict, batch: int, map_mode: str = "serial", cache_dir=None) -> tuple[LibrarySpec, CompiledLibrary]:
+def compile_group(config: dict, batch: int, map_mode: str = "serial",
+                  cache_dir=None) -> tuple[LibrarySpec, CompiledLibrary]:
     """Build and compile a group's library (a cache hit when it was compiled before)."""
     from ..dop853 import c_sources
     from ..simulation import Simulator
@@ -472,7 +473,8 @@ def _rollout_batch(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarr
     active = np.array([s == "completed" for s in status] + [False] * (m - n))
     done = 0
     while done < total and active.any():
-        with np.errstate(all="ignore"):   # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
+        # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
+        with np.errstate(all="ignore"):
             XT, *watch = runtime.batch_call(xt, cfg.step, *([P] if parametric else []))
         chunks = XT.reshape(m, k, nxt)
         watches = watch[0].reshape(m, k, -1) if watch else None

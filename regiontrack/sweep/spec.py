@@ -39,7 +39,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -100,7 +100,7 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-Number = Union[float, list[float]]
+Number = float | list[float]
 
 
 class Uniform(_Strict):
@@ -191,7 +191,7 @@ class SweepFile(_Strict):
 
     name: str = "sweep"
     description: str = ""
-    base: Union[str, dict]
+    base: str | dict
     seed: int = Field(default=0, ge=0)
     runs: int = Field(default=1, ge=1)
     overrides: dict[str, Any] = Field(default_factory=dict)

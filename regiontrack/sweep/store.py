@@ -22,8 +22,8 @@ from pathlib import Path
 
 import yaml
 
-from ..config import ConfigError
 from ..atomic import write_text_atomically as _write_text
+from ..config import ConfigError
 
 __all__ = ["ResultStore", "load_sweep", "read_rows", "clear_sweep_folder"]
 
