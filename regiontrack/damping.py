@@ -82,7 +82,7 @@ class DampingSchedule:
 
     inside: np.ndarray
     widths: np.ndarray
-    dead_band: np.ndarray | None = None
+    dead_band: np.ndarray | list | None = None   # a list where its entries are runtime parameters (SX)
     layer: str = "inside"
 
     def damping(self, Kv_out: np.ndarray, s: ca.SX, f: ca.SX, grad_eta: ca.SX) -> tuple[ca.SX, ca.SX]:

@@ -147,6 +147,7 @@ def _leaves(value, prefix: list) -> list[tuple[list, float]]:
     number = _constant(value)
     if number is not None:
         return [(prefix, number)]
+    items: list[tuple[Any, Any]]
     if isinstance(value, BaseModel):
         items = [(k, getattr(value, k)) for k in type(value).model_fields]
     elif isinstance(value, dict):

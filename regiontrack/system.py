@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -144,7 +145,7 @@ class System:
         cfg = layout.config_for(p)
         numeric = build_numeric_parts(cfg, self.model, self.split)
         x0 = self.x0_for(p)
-        bound = {name: _fix_last_input(getattr(self, name), p)
+        bound: dict[str, Any] = {name: _fix_last_input(getattr(self, name), p)
                  for name in _FUNCTION_FIELDS if getattr(self, name) is not None}
         fixed = ca.DM(p)
         law = dataclasses.replace(self.law, **{
@@ -161,6 +162,8 @@ class System:
         if not self.is_parametric:
             return self.x0.copy()
         p = self.parameter_layout.defaults() if p is None else np.asarray(p, dtype=float).ravel()
+        if self.initial_state is None:
+            raise RuntimeError("a parametric System without its initial_state Function (built outside system.build?)")
         return np.array(self.initial_state(p)).ravel()
 
     @property
@@ -194,7 +197,7 @@ class System:
         return int(self.law.f.numel())
 
 
-def _gain_vector(gain, n: int) -> np.ndarray:
+def _gain_vector(gain, n: int) -> np.ndarray | list:
     if is_symbolic(gain) or (isinstance(gain, list) and any(is_symbolic(g) for g in gain)):
         entries = gain if isinstance(gain, list) else [gain]
         return list(entries) * n if len(entries) == 1 else list(entries)
@@ -283,7 +286,7 @@ def build(cfg) -> System:
     regressor = function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
                          ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
 
-    state = [law.state] if law.state is not None else []
+    state: list[ca.SX] = [] if law.state is None else [law.state]
     controller = function(
         "controller", [t, eta, v, theta_hat] + state,
         [law.tau, law.theta_hat_dot, law.sliding, law.reference_velocity, law.reference_acceleration,
@@ -297,7 +300,7 @@ def build(cfg) -> System:
     plant = build_plant(cfg, model, p_true, t, eta, v, law.tau)
     x = ca.vertcat(eta, v, theta_hat, plant.extra, *state)
     x_dot = ca.vertcat(plant.eta_dot, plant.v_dot, law.theta_hat_dot, plant.extra_dot,
-                       *([law.state_dot] if state else []))
+                       *([law.state_dot] if state and law.state_dot is not None else []))
     closed_loop = function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
     plant_outputs = None
     if plant.extended:
@@ -314,7 +317,7 @@ def build(cfg) -> System:
                        ["t", "x"], ["pitch_margin", "grad_f"])
 
     eta0 = cfg.initial_state.eta_values()
-    n_state = law.state.numel() if state else 0
+    n_state = state[0].numel() if state else 0
     x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
                          np.zeros(plant.n_extra),             # thrusters start at rest
                          np.zeros(n_state)])                  # controller states (z(0) = 0)

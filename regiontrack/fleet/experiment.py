@@ -45,7 +45,8 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
     try:
         resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
         write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-        results = FleetSimulator(system, cache_dir=cache_dir, progress=progress).run()
+        simulator = FleetSimulator(system, cache_dir=cache_dir, progress=progress)  # type: ignore[arg-type]  # see FleetSimulator.system
+        results = simulator.run()
         results.save(staging / "results.npz")
         metrics = compute_fleet_metrics(config, results, system.law.weight)
         metrics["theta_true"] = {v.name: dict(zip(system.parameter_names, map(float, v.split.true_values)))

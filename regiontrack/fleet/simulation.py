@@ -87,9 +87,10 @@ class FleetResults(Results):
 class FleetSimulator(Simulator):
     """:class:`~regiontrack.simulation.Simulator` for a :class:`FleetSystem`."""
 
-    system: FleetSystem
+    # a FleetSystem is not a System (no common Protocol yet): the Simulator uses only what both have
+    system: FleetSystem  # type: ignore[assignment]
 
-    def run(self) -> FleetResults:
+    def run(self) -> FleetResults:  # type: ignore[override]  # no p/x0: a fleet has no runtime parameters
         results = super().run()
         system = self.system
         fields = {f.name: getattr(results, f.name) for f in dataclasses.fields(Results)}

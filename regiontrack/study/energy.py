@@ -50,6 +50,7 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -82,14 +83,14 @@ QUICK_SCHEDULES = ((0.0, "inside"), (0.0, "outside"))
 #: 25 * 0.3 + 94 * 0.3^2 = 16 N at 0.3 m/s; k2 follows Levant's rule k2 ~ 1.1 L, k1 ~ 1.5 sqrt(L) m
 #: for a disturbance rate L m (N/s) of about 40 N/s.  Layers: time constants many 1 ms steps long
 #: (see the report's step check).  Kv as for the other laws (the config's).
-SLIDING_MODE = {
+SLIDING_MODE: dict[str, dict[str, Any]] = {
     "smc": {"gain": [40, 40, 40, 2, 2, 2], "layer": [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]},
     "stsmc": {"gain": [60, 60, 60, 2, 2, 2], "integral_gain": [40, 40, 40, 1, 1, 1],
               "layer": [0.01, 0.01, 0.01, 0.01, 0.01, 0.01]},
 }
 #: the step check: the sliding-mode runs again at h/2, and with 10x and 500x thinner layers at h and
 #: h/2 (the thinnest is not resolved by 1 ms steps: it shows what an unresolved switching term does)
-STEP_CHECK = {"speed": 0.3, "seed": 0, "thin_factors": (0.1, 0.002)}
+STEP_CHECK: dict[str, Any] = {"speed": 0.3, "seed": 0, "thin_factors": (0.1, 0.002)}
 
 CONTROLLERS = ("region", "scheduled", "point", "pd", "smc", "stsmc")
 LABELS = {"region": "region (paper)", "point": "point (adaptive)", "pd": "PD + g", "smc": "SMC (boundary layer)",
@@ -501,7 +502,7 @@ def answer(savings, entries, b0, speeds) -> dict:
             sched = [s for s in at if s["controller"] == "scheduled"]
             best = None
             if sched:
-                by_label = {}
+                by_label: dict[str, list[float]] = {}
                 for sv in sched:
                     if sv["speed"] in moving:
                         by_label.setdefault(sv["label"], []).append(sv["saving_power"]["mean"])
@@ -585,7 +586,7 @@ def figure_pareto(summary, path: Path) -> None:
                                 (row[1], "excursion", "max excursion past the boundary, t ≥ 20 s (m)")):
             for k, e in enumerate(group):
                 x, y = e[key]["mean"], e["energy_ratio"]["mean"]
-                color = COLORS[e["controller"]]
+                color: Any = COLORS[e["controller"]]
                 if e["controller"] == "scheduled":   # one shade per scheduled variant
                     color = matplotlib.colormaps["Greens"](0.45 + 0.5 * k / max(len(group), 1))
                 marker = "X" if e.get("layer") == "outside" else MARKERS[e["controller"]]

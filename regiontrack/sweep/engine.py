@@ -138,7 +138,7 @@ def parametric_candidates(sweep: Sweep) -> list[str]:
         if not base or not all(any(re.fullmatch(pat, leaf) for pat in SUPPORTED_PATHS) for leaf in base):
             continue
         if key in sweep.spec.grid or key in sweep.spec.zip:
-            values = (sweep.spec.grid.get(key) or sweep.spec.zip.get(key))
+            values = sweep.spec.grid.get(key) or sweep.spec.zip.get(key) or []
             if any(_leaf_paths(v, key) != base for v in values):
                 continue
         else:
@@ -264,7 +264,8 @@ class _GroupRuntime:
         self.simulator.library = library
         law = self.system.law
         per_run = self.system.is_parametric and bool(ca.depends_on(law.eta_o, self.system.p))
-        self.simulator._reference = _SharedReference(self.simulator._reference, per_run)
+        # a stand-in with the reference Function's call signature, shared by the runs of a batch
+        self.simulator._reference = _SharedReference(self.simulator._reference, per_run)  # type: ignore[assignment]
         self.batch = batch
         self.batch_call = None
         if "rollout_batch" in library.functions:
@@ -446,6 +447,9 @@ def _rollout_batch(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarr
     from ..simulation import Results, _advice
 
     sim = runtime.simulator
+    batch_call, library = runtime.batch_call, sim.library
+    if batch_call is None or library is None:
+        raise RuntimeError("_rollout_batch needs the group's compiled rollout_batch and library")
     system, cfg = runtime.system, sim.sim
     m, n = runtime.batch, len(runs)
     k = sim.samples_per_chunk
@@ -475,11 +479,11 @@ def _rollout_batch(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarr
     while done < total and active.any():
         # in: (m, nx + 1); out: (m * k, nx + 1), run j in rows j*k.., and the step watch
         with np.errstate(all="ignore"):
-            XT, *watch = runtime.batch_call(xt, cfg.step, *([P] if parametric else []))
+            XT, *watch = batch_call(xt, cfg.step, *([P] if parametric else []))
         chunks = XT.reshape(m, k, nxt)
         watches = watch[0].reshape(m, k, -1) if watch else None
         take = min(k, total - done)
-        for j in np.flatnonzero(active[:n]):
+        for j in np.flatnonzero(active[:n]).tolist():
             sim.p = P[j]
             chunk = chunks[j, :take]
             # the checks of Simulator.run: at the samples, then after every step (the watch output)
@@ -507,7 +511,7 @@ def _rollout_batch(runtime: _GroupRuntime, runs: list[tuple[np.ndarray, np.ndarr
         h = history[j, :end[j]]
         t, x = h[:, -1], h[:, :-1]
         post = time.perf_counter()
-        outputs = sim._outputs(sim.library, t, x)
+        outputs = sim._outputs(library, t, x)
         timings = {"simulate": simulate_s, "outputs": time.perf_counter() - post}
         inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]   # as in Simulator.run
         yield Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names, status=status[j],

@@ -30,6 +30,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from ..config import ConfigError
 from .engine import MAP_MODES, compile_group, group_runs, run_batch
@@ -259,7 +260,7 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
     batch = int(batch or default_batch(len(sweep), workers))
     if batch < 1:
         raise ConfigError([("--batch", f"must be >= 1, got {batch}")])
-    stats = {"backend": None, "workers": workers, "batch": batch, "map_mode": map_mode,
+    stats: dict[str, Any] = {"backend": None, "workers": workers, "batch": batch, "map_mode": map_mode,
              "runs_in_sweep": len(sweep), "runs_before": len(store.done), "runs_todo": len(todo)}
     start = time.perf_counter()
     groups = group_runs(sweep, todo)

@@ -164,6 +164,8 @@ class Distribution(_Strict):
             mu, sd = np.asarray(self.normal.mean, float), np.asarray(self.normal.std, float)
             value = rng.normal(mu, sd, np.broadcast_shapes(mu.shape, sd.shape))
         else:
+            if self.log_uniform is None:   # the model's validator requires exactly one distribution
+                raise ValueError("a random axis without a distribution (uniform, normal or log_uniform)")
             lo, hi = np.log(self.log_uniform.low), np.log(self.log_uniform.high)
             value = np.exp(rng.uniform(lo, hi, np.broadcast_shapes(np.shape(lo), np.shape(hi))))
         return value.tolist() if value.ndim else float(value)
