@@ -12,7 +12,8 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +82,29 @@ def _remove_leftovers(out_dir: Path) -> None:
                 path.unlink(missing_ok=True)
 
 
+@contextmanager
+def staging_folder(out_dir: Path) -> Iterator[Path]:
+    """A fresh folder inside ``out_dir`` for this process's run files, removed on exit (with the
+    leftovers of killed runs): a run writes there and :func:`publish_run_files` moves its files out
+    only once it has results, so a run that fails first leaves the previous run's files as they were."""
+    _remove_leftovers(out_dir)
+    staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
+    staging.mkdir(exist_ok=True)
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def publish_run_files(staging: Path, out_dir: Path, old_figures: Iterable[Path]) -> None:
+    """Replace the previous run's files in ``out_dir`` by the staged :data:`RUN_FILES`; the previous
+    run's figures (``old_figures``) go too."""
+    for path in old_figures:
+        path.unlink(missing_ok=True)
+    for name in RUN_FILES:
+        os.replace(staging / name, out_dir / name)
+
+
 def strict_json(metrics: dict) -> str:
     """``metrics`` as strict JSON: NaN and infinities become null, listed under ``non_finite``."""
     notes: dict[str, str] = {}
@@ -138,10 +162,7 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
             warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _remove_leftovers(out_dir)
-    staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
-    staging.mkdir(exist_ok=True)
-    try:
+    with staging_folder(out_dir) as staging:
         resolved = {"regiontrack_version": __version__, **({"overrides": list(overrides)} if overrides else {}),
                     **config.model_dump(mode="json")}
         write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
@@ -157,12 +178,7 @@ def run_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf: bool
         metrics["integrator"] = integrator
         write_text_atomically(staging / "metrics.json", strict_json(metrics))
         # the new run has results: they replace the previous run's, whose figures go too
-        for path in _figure_files(out_dir):
-            path.unlink(missing_ok=True)
-        for name in RUN_FILES:
-            os.replace(staging / name, out_dir / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        publish_run_files(staging, out_dir, _figure_files(out_dir))
     figures = []
     if plots:
         from .plotting import save_figures

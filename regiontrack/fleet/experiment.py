@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 
 import yaml
@@ -14,7 +12,7 @@ from .. import __version__
 from ..atomic import write_text_atomically
 from ..config import load_config
 from ..diagnosis import run_size_warnings
-from ..experiment import RUN_FILES, STAGING_PREFIX, ExperimentOutput, _remove_leftovers
+from ..experiment import ExperimentOutput, publish_run_files, staging_folder
 from .metrics import compute_fleet_metrics
 from .simulation import FleetSimulator
 from .system import build_fleet
@@ -39,10 +37,7 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
             warn(warning)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _remove_leftovers(out_dir)
-    staging = out_dir / f"{STAGING_PREFIX}{os.getpid()}"
-    staging.mkdir(exist_ok=True)
-    try:
+    with staging_folder(out_dir) as staging:
         resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
         write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
         simulator = FleetSimulator(system, cache_dir=cache_dir, progress=progress)  # type: ignore[arg-type]  # see FleetSimulator.system
@@ -54,12 +49,8 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
         metrics["regiontrack_version"] = __version__
         write_text_atomically(staging / "metrics.json", json.dumps(metrics, indent=2))
         # the new run has results: they replace the previous run's, whose figures go too
-        for name in [f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")]:
-            (out_dir / name).unlink(missing_ok=True)
-        for name in RUN_FILES:
-            os.replace(staging / name, out_dir / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        publish_run_files(staging, out_dir,
+                          [out_dir / f"{n}.{ext}" for n in FLEET_FIGURE_NAMES for ext in ("png", "pdf")])
     figures = []
     if plots:
         from .plotting import save_fleet_figures
