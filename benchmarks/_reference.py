@@ -27,6 +27,10 @@ toolkit's derivatives against something else:
 - :data:`PAPER_TIME_LAWS` are the same eta_o, S and derivatives written out by
   hand for the paper's two simulations (what a user of formula (12) would type).
 
+The number systems live in ``_reference_arithmetic.py`` and the time laws in
+``_reference_time.py``; their names are re-exported here, so ``import
+_reference as ref`` gives the whole oracle.
+
 Nothing here imports the toolkit's controller: only its config parser, its
 region objects (to read their data) and its parameter names.
 """
@@ -34,15 +38,23 @@ region objects (to read their data) and its parameter names.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
 
-import casadi as ca
-import mpmath as mp
 import numpy as np
+from _reference_arithmetic import (  # benchmarks/ is on sys.path, as for this module
+    COMPLEX,
+    FLOAT,
+    MP_DPS,
+    MPMATH,
+    Arithmetic,
+    compile_sx_function,
+    mp_line_derivative,
+    to_double_double,
+)
+from _reference_time import PAPER_TIME_LAWS, ConfigTimeLaw, HandTimeLaw, TimeValues
 
 from regiontrack import regions as rg
-from regiontrack.expressions import parse_expression
 
 __all__ = [
     "MP_DPS",
@@ -63,298 +75,8 @@ __all__ = [
     "mp_line_derivative",
 ]
 
-#: Decimal digits of the mpmath reference.
-MP_DPS = 50
-
 #: The adapted parameters whose regressor columns ``odin.md`` 4.2 lists, in order.
 ODIN_ADAPTED = ["m_T", "I_T", "d_Lt", "d_Qh", "d_Qz", "d_Lr", "d_Qr", "W_minus_B", "zgW_minus_zbB"]
-
-
-# --------------------------------------------------------------------------- arithmetic
-def _complex_abs(x):
-    """|x| with the branch chosen on the real part: analytic, so complex-step safe."""
-    return x if np.real(x) >= 0 else -x
-
-
-def _complex_fmax(a, b):
-    """max(a, b) with the branch chosen on the real parts (complex-step safe)."""
-    return a if np.real(a) >= np.real(b) else b
-
-
-def _complex_fmin(a, b):
-    """min(a, b) with the branch chosen on the real parts (complex-step safe)."""
-    return a if np.real(a) <= np.real(b) else b
-
-
-def _mp_array(values) -> np.ndarray:
-    """An object array of ``mpf`` (exact conversion of floats)."""
-    arr = np.asarray(values, dtype=object)
-    return np.frompyfunc(mp.mpf, 1, 1)(arr) if arr.size else arr
-
-
-def _mp_inv(matrix: np.ndarray) -> np.ndarray:
-    return _mp_array(mp.inverse(mp.matrix(matrix.tolist())).tolist())
-
-
-@dataclass(frozen=True)
-class Arithmetic:
-    """The scalar functions and array constructor of one number system.
-
-    Attributes
-    ----------
-    name : str
-    array : callable
-        Values (nested sequences) -> NumPy array in this arithmetic.
-    sin, cos, tan, fabs : callable
-        Scalar functions; ``fabs`` decides its branch on the real part.
-    inv : callable
-        Inverse of a square matrix.
-    scalar : callable
-        A Python float -> a number of this arithmetic (exact).
-    """
-
-    name: str
-    array: Callable[[object], np.ndarray]
-    sin: Callable
-    cos: Callable
-    tan: Callable
-    fabs: Callable
-    inv: Callable[[np.ndarray], np.ndarray]
-    scalar: Callable
-
-    def zeros(self, shape) -> np.ndarray:
-        return self.array(np.zeros(shape))
-
-
-FLOAT = Arithmetic("float64", lambda x: np.asarray(x, dtype=float), np.sin, np.cos, np.tan, np.abs, np.linalg.inv,
-                   float)
-COMPLEX = Arithmetic("complex128", lambda x: np.asarray(x, dtype=complex), np.sin, np.cos, np.tan, _complex_abs,
-                     np.linalg.inv, complex)
-MPMATH = Arithmetic("mpmath", _mp_array, mp.sin, mp.cos, mp.tan, mp.fabs, _mp_inv, mp.mpf)
-
-
-def to_double_double(values) -> tuple[np.ndarray, np.ndarray]:
-    """Split mpmath values into (hi, lo) float64 arrays with hi + lo ~ value to ~1e-32.
-
-    The error of a double result x against the reference is then formed as
-    ``(x - hi) - lo``, without rounding the reference to double first.
-    """
-    arr = np.asarray(values, dtype=object)
-    hi = np.array([float(x) for x in arr.ravel()], dtype=float).reshape(arr.shape)
-    lo = np.array([float(x - mp.mpf(h)) for x, h in zip(arr.ravel(), hi.ravel())], dtype=float).reshape(arr.shape)
-    return hi, lo
-
-
-# --------------------------------------------------------------------------- SX -> Python
-_UNARY = {
-    ca.OP_ASSIGN: "{0}",
-    ca.OP_NEG: "(-{0})",
-    ca.OP_SQ: "({0} * {0})",
-    ca.OP_TWICE: "(2 * {0})",
-    ca.OP_INV: "(1 / {0})",
-    ca.OP_EXP: "exp({0})",
-    ca.OP_LOG: "log({0})",
-    ca.OP_SQRT: "sqrt({0})",
-    ca.OP_SIN: "sin({0})",
-    ca.OP_COS: "cos({0})",
-    ca.OP_TAN: "tan({0})",
-    ca.OP_TANH: "tanh({0})",
-    ca.OP_FABS: "fabs({0})",
-}
-_BINARY = {
-    ca.OP_ADD: "({0} + {1})",
-    ca.OP_SUB: "({0} - {1})",
-    ca.OP_MUL: "({0} * {1})",
-    ca.OP_DIV: "({0} / {1})",
-    ca.OP_POW: "({0} ** {1})",
-    ca.OP_CONSTPOW: "({0} ** {1})",
-    ca.OP_FMAX: "fmax({0}, {1})",
-    ca.OP_FMIN: "fmin({0}, {1})",
-}
-
-NUMPY_NAMESPACE = dict(exp=np.exp, log=np.log, sqrt=np.sqrt, sin=np.sin, cos=np.cos, tan=np.tan, tanh=np.tanh,
-                       fabs=_complex_abs, fmax=_complex_fmax, fmin=_complex_fmin, const=float, zero=0.0)
-MPMATH_NAMESPACE = dict(exp=mp.exp, log=mp.log, sqrt=mp.sqrt, sin=mp.sin, cos=mp.cos, tan=mp.tan, tanh=mp.tanh,
-                        fabs=mp.fabs, fmax=max, fmin=min, const=mp.mpf, zero=mp.mpf(0))
-
-
-def compile_sx_function(fn: ca.Function, namespace: Mapping[str, object]) -> Callable:
-    """Translate an SX Function into a plain Python function over any arithmetic.
-
-    Parameters
-    ----------
-    fn : casadi.Function
-        An SX function with dense outputs, built from the whitelisted
-        operations of :mod:`regiontrack.expressions`.
-    namespace : mapping
-        The scalar functions (``sin``, ``fmax`` ...), ``const`` (float -> number)
-        and ``zero`` of the target arithmetic, e.g. :data:`MPMATH_NAMESPACE`.
-
-    Returns
-    -------
-    callable
-        ``g(inputs) -> list of output lists``; ``inputs`` is a sequence with one
-        sequence of nonzeros per input of ``fn``.
-    """
-    for i in range(fn.n_out()):
-        if not fn.sparsity_out(i).is_dense():
-            raise ValueError(f"output {i} of {fn.name()} is sparse; densify it first")
-    sizes = ", ".join(f"[zero] * {fn.nnz_out(i)}" for i in range(fn.n_out()))
-    lines = ["def generated(args):", f"    out = [{sizes}]"]
-    for k in range(fn.n_instructions()):
-        op = fn.instruction_id(k)
-        o = fn.instruction_output(k)
-        i = fn.instruction_input(k)
-        if op == ca.OP_CONST:
-            lines.append(f"    w{o[0]} = const({fn.instruction_constant(k)!r})")
-        elif op == ca.OP_INPUT:
-            lines.append(f"    w{o[0]} = args[{i[0]}][{i[1]}]")
-        elif op == ca.OP_OUTPUT:
-            lines.append(f"    out[{o[0]}][{o[1]}] = w{i[0]}")
-        elif op in _UNARY:
-            lines.append(f"    w{o[0]} = " + _UNARY[op].format(f"w{i[0]}"))
-        elif op in _BINARY:
-            lines.append(f"    w{o[0]} = " + _BINARY[op].format(f"w{i[0]}", f"w{i[1]}"))
-        else:
-            raise NotImplementedError(f"CasADi operation {op} is not translated")
-    lines.append("    return out")
-    scope = dict(namespace)
-    exec(compile("\n".join(lines), f"<sx:{fn.name()}>", "exec"), scope)  # our own generated code only
-    return scope["generated"]
-
-
-# --------------------------------------------------------------------------- time laws
-@dataclass
-class TimeValues:
-    """eta_o and S with their first two time derivatives at one instant."""
-
-    eta_o: np.ndarray
-    eta_o_dot: np.ndarray
-    eta_o_ddot: np.ndarray
-    S: np.ndarray
-    S_dot: np.ndarray
-    S_ddot: np.ndarray
-
-
-class ConfigTimeLaw:
-    """eta_o(t), S(t) of a config and their first two time derivatives.
-
-    The config's strings are parsed with the toolkit's parser and the CasADi
-    expression graph is translated to plain Python (:func:`compile_sx_function`).
-
-    - In float64 and complex128 the derivatives are CasADi's symbolic
-      derivatives of these t-only expressions (what the toolkit uses too);
-      note that CasADi folds constants in double (d^2/dt^2 sin(0.1 t) carries
-      fl(0.1 * 0.1)).
-    - In mpmath they are taken by :func:`mpmath.diffs` of the translated
-      *values* at the working precision, so the reference never inherits a
-      double-rounded constant.
-
-    Parameters
-    ----------
-    reference
-        ``config.reference`` (``eta_o`` and ``scaling`` expression strings).
-    """
-
-    def __init__(self, reference):
-        t = ca.SX.sym("t")
-        eta_o = [parse_expression(e, {"t": t}) for e in reference.eta_o]
-        scaling = reference.scaling
-        if isinstance(scaling[0], list):
-            S = [[parse_expression(e, {"t": t}) for e in row] for row in scaling]
-        else:
-            diag = [parse_expression(e, {"t": t}) for e in scaling]
-            S = [[diag[i] if i == j else ca.SX(0) for j in range(6)] for i in range(6)]
-        entries = ca.vertcat(*eta_o, *[S[i][j] for i in range(6) for j in range(6)])  # S row-major
-        first = ca.jacobian(entries, t)
-        second = ca.jacobian(first, t)
-        values = ca.Function("time_values", [t], [ca.densify(entries)])
-        everything = ca.Function("time_law", [t], [ca.densify(ca.vertcat(entries, first, second))])
-        self.constant = [bool(entries[k].is_constant()) for k in range(entries.numel())]
-        self._numpy_all = compile_sx_function(everything, NUMPY_NAMESPACE)
-        self._mp_values = compile_sx_function(values, MPMATH_NAMESPACE)
-
-    @staticmethod
-    def _split(flat: Sequence, arithmetic: Arithmetic) -> TimeValues:
-        raw = arithmetic.array(list(flat))
-        block = [raw[k * 42:(k + 1) * 42] for k in range(3)]
-        return TimeValues(block[0][:6], block[1][:6], block[2][:6],
-                          block[0][6:].reshape(6, 6), block[1][6:].reshape(6, 6), block[2][6:].reshape(6, 6))
-
-    def __call__(self, t, arithmetic: Arithmetic) -> TimeValues:
-        """eta_o, S and their first two time derivatives at ``t`` in ``arithmetic``."""
-        if arithmetic is not MPMATH:
-            return self._split(self._numpy_all([[t]])[0], arithmetic)
-        t = mp.mpf(t)
-        values = self._mp_values([[t]])[0]
-        first, second = [mp.mpf(0)] * 42, [mp.mpf(0)] * 42
-        for k in range(42):
-            if not self.constant[k]:
-                _, first[k], second[k] = mp.diffs(lambda s, k=k: self._mp_values([[s]])[0][k], t, 2)
-        return self._split(list(values) + first + second, MPMATH)
-
-    def float_derivative_error(self, t: float) -> float:
-        """Normwise relative error of the float64 (CasADi symbolic) eta_o', S' and eta_o'', S'' against mpmath at ``t``."""
-        got = self(float(t), FLOAT)
-        with mp.workdps(MP_DPS):
-            ref = self(t, MPMATH)
-            worst = 0.0
-            for which in ("dot", "ddot"):
-                g, r = _flat(got, which), _flat(ref, which)
-                num = mp.sqrt(mp.fsum((mp.mpf(float(x)) - y) ** 2 for x, y in zip(g, r)))
-                den = mp.sqrt(mp.fsum(y ** 2 for y in r))
-                worst = max(worst, float(num / den) if den > mp.mpf(10) ** (-40) else float(num))
-        return worst
-
-
-def _flat(values: TimeValues, which: str) -> list:
-    eta, S = (values.eta_o_dot, values.S_dot) if which == "dot" else (values.eta_o_ddot, values.S_ddot)
-    return list(eta) + list(S.ravel())
-
-
-@dataclass(frozen=True)
-class HandTimeLaw:
-    """eta_o, S and their derivatives written out by hand (float64 only)."""
-
-    name: str
-    formula: Callable[[float], TimeValues]
-
-    def __call__(self, t, arithmetic: Arithmetic = FLOAT) -> TimeValues:
-        if arithmetic is not FLOAT:
-            raise TypeError("the hand-written time laws are float64 only")
-        return self.formula(float(t))
-
-
-def _cube_time_law(t: float) -> TimeValues:
-    """Paper sim 1: x_o = 5 + sin(0.1 t), y_o = -2 + cos(0.1 t), z_o = 3 + 0.05 t, S = I."""
-    w = 0.1
-    s, c = math.sin(w * t), math.cos(w * t)
-    z6 = np.zeros((6, 6))
-    return TimeValues(
-        eta_o=np.array([5 + s, -2 + c, 3 + 0.05 * t, 0, 0, 0]),
-        eta_o_dot=np.array([w * c, -w * s, 0.05, 0, 0, 0]),
-        eta_o_ddot=np.array([-w * w * s, -w * w * c, 0, 0, 0, 0]),
-        S=np.eye(6), S_dot=z6, S_ddot=z6.copy(),
-    )
-
-
-def _pipe_time_law(t: float) -> TimeValues:
-    """Paper sim 2: x_o = 5 - 0.1 t, y_o = -2, z_o = 3, S1 = (1 + 0.1 t) I_3, S2 = I."""
-    return TimeValues(
-        eta_o=np.array([5 - 0.1 * t, -2, 3, 0, 0, 0]),
-        eta_o_dot=np.array([-0.1, 0, 0, 0, 0, 0]),
-        eta_o_ddot=np.zeros(6),
-        S=np.diag([1 + 0.1 * t] * 3 + [1.0] * 3),
-        S_dot=np.diag([0.1] * 3 + [0.0] * 3),
-        S_ddot=np.zeros((6, 6)),
-    )
-
-
-#: Hand-written time laws of the paper's two simulations, by config name.
-PAPER_TIME_LAWS = {
-    "paper_cube": HandTimeLaw("paper_cube", _cube_time_law),
-    "paper_pipe": HandTimeLaw("paper_pipe", _pipe_time_law),
-}
 
 
 # --------------------------------------------------------------------------- regions
@@ -483,7 +205,9 @@ class RegionTrackingLaw:
     def rotation(self, eta) -> np.ndarray:
         """J1 = Rz(psi) Ry(theta) Rx(phi)."""
         A = self.A
-        cf, sf, ct, st, cp, sp = A.cos(eta[3]), A.sin(eta[3]), A.cos(eta[4]), A.sin(eta[4]), A.cos(eta[5]), A.sin(eta[5])
+        cf, sf = A.cos(eta[3]), A.sin(eta[3])
+        ct, st = A.cos(eta[4]), A.sin(eta[4])
+        cp, sp = A.cos(eta[5]), A.sin(eta[5])
         return A.array([
             [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
             [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
@@ -524,7 +248,8 @@ class RegionTrackingLaw:
     # ------------------------------------------------------------ regions, eqs. (4), (9)-(10)
     def region(self, d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f_i(d), df_i/dd (rows) and the Hessian diagonals d^2 f_i/dd^2 (rows)."""
-        mask, center, scale, linear = self._data("mask"), self._data("center"), self._data("scale"), self._data("linear")
+        mask, center = self._data("mask"), self._data("center")
+        scale, linear = self._data("scale"), self._data("linear")
         level = self._data("radius") ** 2 + self._data("offset")
         r = (d[None, :] - center) / scale
         f = np.sum(mask * r * r, axis=1) + linear @ d - level
@@ -654,18 +379,3 @@ class RegionTrackingLaw:
             [z, z, z, ct * sf, st, z],
         ]
         return A.array(cols).T
-
-
-# --------------------------------------------------------------------------- mpmath helpers
-def mp_line_derivative(fun: Callable, t, eta, direction) -> np.ndarray:
-    """d/dh fun(t + h, eta + h direction) at h = 0 by :func:`mpmath.diff` (per component, cached)."""
-    cache: dict = {}
-
-    def g(h):
-        key = (h, mp.mp.prec)
-        if key not in cache:
-            cache[key] = fun(t + h, eta + h * direction)
-        return cache[key]
-
-    n = len(g(mp.mpf(0)))
-    return MPMATH.array([mp.diff(lambda h, k=k: g(h)[k], 0) for k in range(n)])
