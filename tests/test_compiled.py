@@ -241,7 +241,8 @@ def test_garbled_library_is_rebuilt_and_new_code_is_loaded(tmp_path, monkeypatch
     real_compile = compiled_module.compile_shared_library
     def compile_with_cosine(compiler, flags, source, library):
         real_compile(compiler, [*flags, "-Dsin=cos"], source, library)
-    monkeypatch.setattr(compiled_module, "compile_shared_library", compile_with_cosine)
+    # compile_functions (regiontrack/compiled/library.py) calls the builder through its own module
+    monkeypatch.setattr(compiled_module.library, "compile_shared_library", compile_with_cosine)
     rebuilt = compile_functions(functions, "rt_garble", cache_dir=tmp_path)
 
     assert not rebuilt.cache_hit
