@@ -173,7 +173,7 @@ class Results:
     timings: dict[str, float] = field(default_factory=dict)
     inside: np.ndarray | None = None     # per sample and region function, with tolerance
     entry_tolerance: float = 0.0
-    #: dop853/auto: steps per method, switch times and reasons (metrics.json "integrator")
+    #: dop853/auto: steps per method, switch times and reasons; cvodes: its step counts (metrics.json "integrator")
     integrator_log: dict = field(default_factory=dict)
     config: Config | None = None         # the resolved Config
     theta_true: np.ndarray | None = None

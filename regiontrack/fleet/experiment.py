@@ -40,7 +40,7 @@ def run_fleet_experiment(config, out_dir: str | Path, *, plots: bool = True, pdf
     with staging_folder(out_dir) as staging:
         resolved = {"regiontrack_version": __version__, **config.model_dump(mode="json")}
         write_text_atomically(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-        simulator = FleetSimulator(system, cache_dir=cache_dir, progress=progress)  # type: ignore[arg-type]  # see FleetSimulator.system
+        simulator = FleetSimulator(system, cache_dir=cache_dir, progress=progress)
         results = simulator.run()
         results.save(staging / "results.npz")
         metrics = compute_fleet_metrics(config, results, system.law.weight)

@@ -85,44 +85,61 @@ class FleetResults(Results):
 
 
 class FleetSimulator(Simulator):
-    """:class:`~regiontrack.simulation.Simulator` for a :class:`FleetSystem`."""
+    """:class:`~regiontrack.simulation.Simulator` for a :class:`FleetSystem`: the group's outputs,
+    per-step watch and divergence checks (every vehicle, naming it), and :class:`FleetResults`."""
 
-    # a FleetSystem is not a System (no common Protocol yet): the Simulator uses only what both have
-    system: FleetSystem  # type: ignore[assignment]
+    def __init__(self, system: FleetSystem, cache_dir=None, progress: bool | None = None,
+                 stepper_options: dict | None = None, fast_build: bool = False):
+        super().__init__(system, cache_dir=cache_dir, progress=progress, stepper_options=stepper_options,
+                         fast_build=fast_build)
+        self.fleet = system
 
-    def run(self) -> FleetResults:  # type: ignore[override]  # no p/x0: a fleet has no runtime parameters
-        results = super().run()
-        system = self.system
+    def run(self, *, p=None, x0=None) -> FleetResults:
+        """The group run (a fleet has no runtime parameters: ``p`` must be None; ``x0`` the group state)."""
+        results = super().run(p=p, x0=x0)
+        system = self.fleet
         fields = {f.name: getattr(results, f.name) for f in dataclasses.fields(Results)}
         return FleetResults(**fields, count=system.count, vehicle_names=[v.name for v in system.vehicles],
                             hull_radii=np.array([v.hull_radius for v in system.vehicles]),
                             pairs=list(system.pairs.pairs))
 
-    def _first_failed_step(self, take: int):
+    def state_names(self) -> list[str]:
+        return self.fleet.state_names()
+
+    def _watch_function(self):
+        return self.fleet.step_watch(self.sim.sanity.max_speed)
+
+    def _output_function(self):
+        return self.fleet.output_function()
+
+    def _hybrid_stepper_setup(self, options: dict) -> tuple[list[str], dict]:
+        # the per-sample checks (first_divergent) name the vehicle; DOP853's own checks see x only
+        return [f"x[{i}]" for i in range(self.fleet.nx)], {"speed_states": (0, 0), "pitch_index": -1, **options}
+
+    def first_failed_step(self, watch: np.ndarray | None, take: int) -> tuple[int | None, str]:
         """(row, reason) of the first sample after an RK4 step that failed the in-loop watch
         (:meth:`FleetSystem.step_watch`), naming the vehicle, else (None, '')."""
-        watch = getattr(self, "_step_watch", None)
         if watch is None:
             return None, ""
         failed = np.flatnonzero(watch[:take, 1] > 0)
         if len(failed) == 0:
             return None, ""
         t_bad, x = watch[failed[0], 0], watch[failed[0], 2:]
-        _, reason = self._first_divergent(np.r_[x, t_bad][None, :])
+        _, reason = self.first_divergent(np.r_[x, t_bad][None, :])
         if not reason:   # a pitch that crossed +-90 deg within the step
             reason = "a vehicle's pitch crossed the Euler-angle singularity theta = +-90 deg"
         return int(failed[0]), f"at t = {t_bad:.6g} s (checked at the integration step ending there): {reason}"
 
-    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
+    def first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None,
+                        p=None) -> tuple[int | None, str]:
         """(row, reason) of the first sample where some vehicle is non-finite or out of bounds
         (a pitch crossing between samples is caught by the in-loop watch with RK4)."""
-        system = self.system
+        system = self.fleet
         sanity = self.sim.sanity
         x = chunk[:, :-1]
         states = system.vehicle_states(x)                           # (rows, N, vehicle_nx)
         with np.errstate(all="ignore"):
-            times = np.resize(chunk[:, -1], self.samples_per_chunk)
-            eta_o = self._reference(times).full().T[:len(chunk)]
+            eta_o = self.reference_at(chunk[:, -1])
             distance = np.linalg.norm(states[:, :, :3] - eta_o[:, None, :3], axis=2)
         checks = [
             (~np.isfinite(states).all(axis=2), lambda r, i: "a state became non-finite"),

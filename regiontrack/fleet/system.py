@@ -3,9 +3,11 @@
 The single-vehicle build (:func:`regiontrack.system.build`) supplies the common region,
 reference, scaling and gains; each vehicle gets its own model (``fleet.vehicles[i].parameters``
 override ``vehicle.parameters``), estimate and start.  The result has what
-:class:`regiontrack.simulation.Simulator` needs of a system (``closed_loop``, ``x0``,
-``lyapunov``, ``controller``, ``dynamics``, ``law.t``/``law.eta_o``, ``output_function``), so
-the group runs through the same generated, compiled C with RK4 or CVODES.
+:class:`regiontrack.simulation.Simulator` needs of a system
+(:class:`regiontrack.simulation.SimulatedSystem`: ``closed_loop``, ``x0``, ``law.t``/``law.eta_o``,
+no runtime parameters), and :class:`regiontrack.fleet.simulation.FleetSimulator` adds the group's
+``output_function`` and ``step_watch``, so the group runs through the same generated, compiled C
+with RK4 or CVODES.
 
 State: x = [x_1; ...; x_N], x_i = [eta_i; v_i; theta_hat_i] (``vehicle_nx`` entries each).
 """
@@ -24,6 +26,7 @@ from ..controller import Gains
 from ..kinematics import pitch_singularity_margin
 from ..model import VehicleModel
 from ..parameters import NonlinearParametrizationError, split_parameters
+from ..parametric import ParameterLayout
 from ..state import StateLayout
 from ..system import System, _initial_estimate, build
 from .law import FleetVehicle, GroupLaw, PairTerm, build_group_law, group_lyapunov
@@ -83,6 +86,25 @@ class FleetSystem:
     def theta_true(self) -> np.ndarray:
         """(N, n_theta) true adapted parameters of each plant."""
         return np.array([v.split.true_values for v in self.vehicles]).reshape(self.count, self.n_theta)
+
+    # a fleet has no runtime parameters (what regiontrack.simulation.SimulatedSystem asks of a system)
+    @property
+    def n_p(self) -> int:
+        return 0
+
+    @property
+    def p(self) -> ca.SX:
+        return ca.SX(0, 1)
+
+    @property
+    def parameter_layout(self) -> ParameterLayout:
+        return ParameterLayout([])
+
+    def x0_for(self, p=None) -> np.ndarray:
+        """x(0) of the group (no runtime parameters: ``p`` must be None or empty)."""
+        if p is not None and np.size(p):
+            raise ValueError("a fleet has no runtime parameters")
+        return self.x0.copy()
 
     def vehicle_states(self, x: np.ndarray) -> np.ndarray:
         """(..., N, vehicle_nx) view of state rows (..., nx)."""

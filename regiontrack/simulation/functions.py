@@ -13,6 +13,7 @@ import numpy as np
 from ..kinematics import PITCH_LIMIT
 from ..state import ETA, V
 from ..system import System
+from .protocol import SimulatedSystem
 
 __all__ = ["cvodes_rhs", "output_function", "rk4_step", "rk4_update", "rollout_function", "step_watch"]
 
@@ -119,7 +120,7 @@ def output_function(system: System) -> ca.Function:
     x = ca.SX.sym("x", system.nx)
     eta, v, theta_hat = x[ETA], x[V], x[system.state.theta_hat]
     state = {"controller_state": x[system.nx - system.n_controller_states:]} if system.n_controller_states else {}
-    pk = {"p": ca.SX.sym("p", system.n_p)} if _n_p(system) else {}
+    pk = {"p": ca.SX.sym("p", system.n_p)} if system.n_p else {}
     c = system.controller(t=t, eta=eta, v=v, theta_hat=theta_hat, **state, **pk)
     lyap = system.lyapunov(t=t, x=x, **pk)
     mon = system.monitor(t=t, x=x, **pk)
@@ -145,19 +146,15 @@ def output_function(system: System) -> ca.Function:
     return ca.Function("outputs", [t, x, *pk.values()], values, ["t", "x", *pk], names)
 
 
-def cvodes_rhs(system: System) -> ca.Function:
+def cvodes_rhs(system: SimulatedSystem) -> ca.Function:
     """The closed loop in integrator form ``(t, x, p) -> ode`` with p the chunk's start time
     (then the runtime parameters, for a parametric system)."""
     t = ca.SX.sym("t")
     x = ca.SX.sym("x", system.nx)
-    p = ca.SX.sym("p", 1 + _n_p(system))
+    p = ca.SX.sym("p", 1 + system.n_p)
     z, u = ca.SX(0, 1), ca.SX(0, 1)
     empty = ca.SX(0, 1)
-    t0, params = (p[0], [p[1:]]) if _n_p(system) else (p, [])
+    t0, params = (p[0], [p[1:]]) if system.n_p else (p, [])
     return ca.Function("cvodes_rhs", [t, x, z, p, u], [system.closed_loop(t + t0, x, *params), empty, empty, empty],
                        ca.dyn_in(), ca.dyn_out())
 
-
-def _n_p(system) -> int:
-    """Runtime parameters of a system (0 for systems without them, e.g. a fleet)."""
-    return getattr(system, "n_p", 0)

@@ -6,18 +6,26 @@ See :mod:`regiontrack.simulation` for the chunked loop.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..compiled import CompiledLibrary, compile_functions
 from ..dop853 import HybridStepper, IntegrationStopped, c_sources, dop853_rhs
-from ..kinematics import PITCH_LIMIT
 from ..results import Results
-from ..state import V
 from ..system import System
-from .checks import _advice, state_names
-from .functions import _n_p, cvodes_rhs, output_function, rk4_step, rollout_function, step_watch
+from .checks import (
+    Divergence,
+    first_divergence,
+    first_divergent_sample,
+    first_failed_step,
+    integrator_advice,
+    state_names,
+)
+from .cvodes import CvodesChunks
+from .functions import cvodes_rhs, output_function, rk4_step, rollout_function, step_watch
+from .protocol import SimulatedSystem
 from .runtime import ZeroCopyCall, _InterruptAtChunkEnd, _make_bar, _progress_enabled
 
 __all__ = ["BUILD_FLAGS", "Simulator", "simulate"]
@@ -29,9 +37,17 @@ BUILD_FLAGS = {"optimized": (("-O3",), ("-O1",)), "fast": (("-O1",), ("-O0",))}
 class Simulator:
     """Run a :class:`System` with the integrator its config names.
 
+    A run (:meth:`run`) advances a chunk of ``simulation.chunk`` seconds per call into C and checks
+    each chunk (:meth:`check_chunk`); code that drives the compiled functions itself (the sweep's
+    batched rollout) uses the same public pieces: :meth:`check_chunk`, :meth:`reference_at`,
+    :meth:`evaluate_outputs`, :meth:`make_results`, :attr:`solver_statistics`.
+
     Parameters
     ----------
     system : System
+        Any :class:`~regiontrack.simulation.protocol.SimulatedSystem`; what is particular to a
+        single vehicle (outputs, checks, names) is in the methods a subclass overrides, e.g.
+        :class:`regiontrack.fleet.simulation.FleetSimulator` for a group.
     cache_dir : path, optional
         Where compiled libraries are cached (default :func:`compiled.default_cache_dir`).
     progress : bool, optional
@@ -43,7 +59,7 @@ class Simulator:
         (:data:`BUILD_FLAGS`): a build several times faster for large models, steps somewhat slower.
     """
 
-    def __init__(self, system: System, cache_dir=None, progress: bool | None = None,
+    def __init__(self, system: SimulatedSystem, cache_dir=None, progress: bool | None = None,
                  stepper_options: dict | None = None, fast_build: bool = False):
         self.system = system
         self.fast_build = fast_build
@@ -60,22 +76,49 @@ class Simulator:
         self.samples_per_chunk = max(1, int(round(chunk / self.sim.output_step)))
         self.library: CompiledLibrary | None = None
         law = system.law
-        # eta_o at a chunk's sample times, for the position sanity check (cheap, in the VM)
-        p = [system.p] if _n_p(system) else []
+        # eta_o at a chunk's sample times, for the position sanity check (cheap, in the VM; see reference_at)
+        p = [system.p] if system.n_p else []
         self._reference = ca.Function("eta_o", [law.t, *p], [law.eta_o]).map(self.samples_per_chunk)
+        self._reference_depends_on_p = bool(p) and bool(ca.depends_on(law.eta_o, system.p))
+        self._reference_key: bytes | None = None
+        self._reference_value: ca.DM | None = None
         # the runtime parameters of the current run (see run)
-        self.p = system.parameter_layout.defaults() if _n_p(system) else np.zeros(0)
+        self.p = system.parameter_layout.defaults() if system.n_p else np.zeros(0)
+        self._step_watch: np.ndarray | None = None
+        self._solver_statistics: dict = {}
+
+    # -- what depends on the kind of system (FleetSimulator overrides these)
+    def state_names(self) -> list[str]:
+        """Readable names of the state components (for messages)."""
+        return state_names(self.system)
+
+    def _single_vehicle(self) -> System:
+        """The system as a :class:`System`, for what only a single-vehicle build has."""
+        if not isinstance(self.system, System):
+            raise TypeError(f"{type(self).__name__} runs a regiontrack.system.System, not a "
+                            f"{type(self.system).__name__}; use the simulator of that kind of system")
+        return self.system
+
+    def _watch_function(self) -> ca.Function:
+        """``watch(x, x_next) -> cause``: the checks after every RK4 step (:func:`step_watch`)."""
+        return step_watch(self.system.nx, self.sim.sanity.max_speed)
+
+    def _output_function(self) -> ca.Function:
+        """``outputs(t, x[, p])``: what a result file records at one sample (:func:`output_function`)."""
+        return output_function(self._single_vehicle())
+
+    def _hybrid_stepper_setup(self, options: dict) -> tuple[list[str], dict]:
+        """(state names, options) of the :class:`~regiontrack.dop853.HybridStepper`'s per-step checks."""
+        return self.state_names(), options
 
     # -- compiled functions
     def hot_functions(self) -> list[ca.Function]:
         """What the integrator calls at every step, compiled at -O3."""
         system = self.system
         if self.sim.integrator == "rk4":
-            step = rk4_step(system.closed_loop, system.nx, _n_p(system))
-            watch = (system.step_watch(self.sim.sanity.max_speed) if hasattr(system, "step_watch")   # e.g. a fleet
-                     else step_watch(system.nx, self.sim.sanity.max_speed))
+            step = rk4_step(system.closed_loop, system.nx, system.n_p)
             return [rollout_function(step, self.steps_per_sample, self.samples_per_chunk, "rollout_chunk",
-                                     watch=watch)]
+                                     watch=self._watch_function())]
         funcs = []
         if self.sim.integrator in ("dop853", "auto"):
             funcs.append(dop853_rhs(system.closed_loop))
@@ -87,13 +130,12 @@ class Simulator:
     def cold_functions(self) -> list[ca.Function]:
         """What runs once per saved sample (the outputs), compiled at -O1 in parallel with the hot file."""
         system = self.system
-        # a system may define its own outputs (e.g. regiontrack.fleet's group)
-        outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
+        outputs = self._output_function()
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
-        p = [ca.MX.sym("p", system.n_p)] if _n_p(system) else []
-        # the stubs match casadi.Function's MX overload only for a plain list[MX], not [t, x, *p]
-        return [ca.Function("outputs_chunk", [t, x, *p], mapped(t, x, *p),  # type: ignore[list-item, arg-type]
+        p = [ca.MX.sym("p", system.n_p)] if system.n_p else []
+        # the stubs type a call of a Function as one MX; with several outputs it returns their tuple
+        return [ca.Function("outputs_chunk", [t, x, *p], mapped(t, x, *p),  # type: ignore[call-overload]
                             ["t", "x", "p"][:2 + len(p)], outputs.name_out())]
 
     def functions(self) -> list[ca.Function]:
@@ -127,100 +169,190 @@ class Simulator:
         system = self.system
         library = self.compile()
         self.p = self._parameters(p)
-        if x0 is None:
-            x0 = system.x0_for(self.p) if hasattr(system, "x0_for") else system.x0.copy()
+        x0 = system.x0_for(self.p) if x0 is None else x0
         x0 = np.asarray(x0, dtype=float).ravel()
         if x0.size != system.nx:
-            raise ValueError(f"x0 needs {system.nx} entries ({', '.join(state_names(system))}), got {x0.size}")
+            raise ValueError(f"x0 needs {system.nx} entries ({', '.join(self.state_names())}), got {x0.size}")
         timings = {"build": system.build_seconds, "generate": library.generate_seconds,
                    "compile": library.compile_seconds, "load": library.load_seconds,
                    "cache_hit": float(library.cache_hit)}
-        n_samples_total = int(round(self.sim.duration / self.sim.output_step))
-        times = [np.array([0.0])]
-        states = [x0[None, :]]
-        status, message = "completed", ""
         stepper = self._stepper(library, **self.stepper_options)
-        bar = _make_bar(n_samples_total, self.progress, system.config.name)
+        trajectory = _Trajectory([np.array([0.0])], [x0[None, :]])
         start = time.perf_counter()
+        self._advance(stepper, np.r_[x0, 0.0], trajectory)
+        timings["simulate"] = time.perf_counter() - start
+        results = self.make_results(np.concatenate(trajectory.times), np.concatenate(trajectory.states),
+                                    status=trajectory.status, message=trajectory.message, timings=timings)
+        report = getattr(stepper, "report", None)      # dop853/auto (HybridStepper), cvodes (CvodesChunks)
+        if report is not None:
+            results.integrator_log = report()
+        self._solver_statistics = {"method": self.sim.integrator, **results.integrator_log}
+        return results
+
+    def _advance(self, stepper, xt: np.ndarray, trajectory: _Trajectory) -> None:
+        """Run ``stepper`` chunk by chunk from ``xt`` = [x0; 0] until the end, a divergence, a failure
+        or a stop signal, keeping the clean samples in ``trajectory``."""
+        unusable = self.check_chunk(xt[None, :])
+        if unusable is not None:
+            trajectory.end("diverged", f"the initial state is unusable: {unusable.reason}")
+            return
+        n_samples = int(round(self.sim.duration / self.sim.output_step))
+        bar = _make_bar(n_samples, self.progress, self.system.config.name)
         done = 0
-        xt = np.r_[x0, 0.0]
-        bad_start, reason = self._first_divergent(xt[None, :])
-        if bad_start is not None:
-            n_samples_total = 0
-            status, message = "diverged", f"the initial state is unusable: {reason}"
         interrupt = _InterruptAtChunkEnd()
         try:
-            while done < n_samples_total:
+            while done < n_samples:
                 if interrupt.requested:
                     raise KeyboardInterrupt
-                self._step_watch: np.ndarray | None = None
+                self._step_watch = None
                 try:
-                    chunk = stepper(xt)                        # (samples_per_chunk, nx + 1)
+                    chunk = stepper(xt)[:n_samples - done]        # (samples_per_chunk, nx + 1)
                 except IntegrationStopped as stop:              # inside a chunk (DOP853's per-step checks)
-                    take = min(len(stop.rows), n_samples_total - done)
-                    bad_row, reason = self._first_divergent(stop.rows[:take], previous_pitch=xt[4])
-                    take = take if bad_row is None else bad_row
-                    times.append(stop.rows[:take, -1])
-                    states.append(stop.rows[:take, :-1])
-                    status, message = stop.status, stop.message
-                    if bad_row is not None:
-                        status = "diverged"
-                        message = (f"simulation diverged at t = {stop.rows[bad_row, -1]:.6g} s: {reason}. "
-                                   + _advice(self.sim))
+                    self._keep_until_stop(stop, xt, n_samples - done, trajectory)
                     break
                 except RuntimeError as exc:
                     if interrupt.requested:                     # Ctrl-C seen inside CasADi's integrator
                         raise KeyboardInterrupt from None
-                    status = "failed"
-                    message = (f"the {self.sim.integrator} integrator failed between t = {xt[-1]:.6g} s and "
-                               f"t = {xt[-1] + self.sim.chunk:.6g} s: {str(exc).splitlines()[0][:300]}. "
-                               + _advice(self.sim))
+                    trajectory.end("failed", self._failure_message(exc, xt))
                     break
-                take = min(len(chunk), n_samples_total - done)
-                chunk = chunk[:take]
-                bad_row, reason = self._first_divergent(chunk, previous_pitch=xt[4])
-                step_row, step_reason = self._first_failed_step(take) if self.sim.integrator == "rk4" else (None, "")
-                if step_row is not None and (bad_row is None or step_row <= bad_row):
-                    assert self._step_watch is not None, "a failed step was read from the step watch"
-                    bad_row, t_fail = step_row, float(self._step_watch[step_row, 0])
-                    message = f"simulation diverged {step_reason}"
-                elif bad_row is not None:
-                    t_fail = float(chunk[bad_row, -1])
-                    message = f"simulation diverged at t = {t_fail:.6g} s: {reason}"
-                if bad_row is not None:
-                    times.append(chunk[:bad_row, -1])
-                    states.append(chunk[:bad_row, :-1])
-                    status = "diverged"
-                    last = chunk[bad_row - 1] if bad_row > 0 else xt
-                    message += ". " + self._diagnose(t_fail, last, message)
+                divergence = self.check_chunk(chunk, previous_pitch=xt[4], step_watch=self._step_watch)
+                if divergence is not None:
+                    trajectory.keep(chunk[:divergence.row])
+                    last = chunk[divergence.row - 1] if divergence.row > 0 else xt
+                    trajectory.end("diverged", f"{divergence.message}. "
+                                   + self._diagnose(divergence.t, last, divergence.message))
                     break
-                times.append(chunk[:, -1])
-                states.append(chunk[:, :-1])
-                done += take
+                trajectory.keep(chunk)
+                done += len(chunk)
                 xt = chunk[-1]
-                bar.update(take)
+                bar.update(len(chunk))
         except KeyboardInterrupt:
-            status = "interrupted"
             by = "the user" if interrupt.signal_name in ("", "SIGINT") else interrupt.signal_name
-            message = f"interrupted by {by} at t = {xt[-1]:.6g} s; the samples up to there are kept"
+            trajectory.end("interrupted", f"interrupted by {by} at t = {xt[-1]:.6g} s; the samples up to there "
+                           "are kept")
         finally:
             interrupt.restore()
             bar.close()
-        timings["simulate"] = time.perf_counter() - start
-        t = np.concatenate(times)
-        x = np.concatenate(states)
+
+    def _keep_until_stop(self, stop: IntegrationStopped, xt: np.ndarray, remaining: int,
+                         trajectory: _Trajectory) -> None:
+        """Keep the samples a stepper returned with its stop (checked as a chunk is) and end the run."""
+        take = min(len(stop.rows), remaining)
+        divergence = self.check_chunk(stop.rows[:take], previous_pitch=xt[4])
+        take = take if divergence is None else divergence.row
+        trajectory.keep(stop.rows[:take])
+        trajectory.end(stop.status, stop.message)
+        if divergence is not None:
+            trajectory.end("diverged", f"{divergence.message}. " + integrator_advice(self.sim))
+
+    def _failure_message(self, exc: RuntimeError, xt: np.ndarray) -> str:
+        chunk = self.sim.chunk
+        assert chunk is not None, "SimulationConfig fills in the chunk"
+        return (f"the {self.sim.integrator} integrator failed between t = {xt[-1]:.6g} s and "
+                f"t = {xt[-1] + chunk:.6g} s: {str(exc).splitlines()[0][:300]}. " + integrator_advice(self.sim))
+
+    def make_results(self, t: np.ndarray, x: np.ndarray, *, status: str = "completed", message: str = "",
+                     timings: dict[str, float] | None = None, p=None) -> Results:
+        """The :class:`Results` of samples ``t`` (n,) and ``x`` (n, nx) of a run at runtime parameters
+        ``p`` (default: the current run's): the outputs evaluated at every sample
+        (:meth:`evaluate_outputs`, timed as ``timings["outputs"]``) and which samples are inside
+        the task regions (``metrics.entry_tolerance``)."""
+        system = self.system
+        timings = {} if timings is None else timings
         post = time.perf_counter()
-        outputs = self._outputs(library, t, x)
+        outputs = self.evaluate_outputs(t, x, p)
         timings["outputs"] = time.perf_counter() - post
         tol = system.config.metrics.entry_tolerance
         inside = outputs["task_f"] <= tol * outputs["task_grad_norm"]
-        results = Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
-                          status=status, message=message, timings=timings, inside=inside,
-                          entry_tolerance=tol, config=system.config, theta_true=system.theta_true)
-        if isinstance(stepper, HybridStepper):
-            results.integrator_log = stepper.report()
-        return results
+        return Results(t=t, x=x, outputs=outputs, parameter_names=system.parameter_names,
+                       status=status, message=message, timings=timings, inside=inside,
+                       entry_tolerance=tol, config=system.config, theta_true=system.theta_true)
 
+    @property
+    def solver_statistics(self) -> dict:
+        """How the integrator of the last :meth:`run` worked (what metrics.json records as
+        ``integrator``): ``method``; for cvodes ``cvodes`` = steps, rhs_evaluations,
+        jacobian_setups and chunks summed over the run; for dop853/auto the
+        :class:`~regiontrack.dop853.HybridStepper`'s report (steps per method, switches and their
+        reasons); rk4 takes fixed steps of ``simulation.step`` and adds nothing.  Empty before a run."""
+        return dict(self._solver_statistics)
+
+    # -- the checks of a chunk
+    def check_chunk(self, chunk: np.ndarray, previous_pitch: float | None = None,
+                    step_watch: np.ndarray | None = None, p=None) -> Divergence | None:
+        """Where ``chunk`` (rows [x; t], the samples of one call) diverged, else None.
+
+        The earlier of the first sample failing :meth:`first_divergent` and the first sample after
+        an integration step that failed the in-loop watch (``step_watch``: the rollout's
+        ``watch`` rows of this chunk, RK4 only; :meth:`first_failed_step`).  ``previous_pitch``:
+        the pitch of the sample before the chunk; ``p``: the run's runtime parameters (default:
+        the current run's).  The samples before ``Divergence.row`` are clean.
+        """
+        return first_divergence(chunk, self.first_divergent(chunk, previous_pitch, p),
+                                self.first_failed_step(step_watch, len(chunk)), step_watch)
+
+    def first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None,
+                        p=None) -> tuple[int | None, str]:
+        """(row, reason) of the first sample of ``chunk`` that is non-finite or beyond
+        ``simulation.sanity``, else (None, ''); see :func:`~regiontrack.simulation.checks.first_divergent_sample`."""
+        return first_divergent_sample(chunk, self.reference_at(chunk[:, -1], p), self.sim.sanity,
+                                      self.state_names(), self._single_vehicle().state.theta_hat, previous_pitch)
+
+    def first_failed_step(self, watch: np.ndarray | None, take: int) -> tuple[int | None, str]:
+        """(row, reason) of the first of ``take`` samples after an RK4 step that failed the watch,
+        else (None, ''); see :func:`~regiontrack.simulation.checks.first_failed_step`."""
+        return first_failed_step(watch, take, self.state_names(), self.sim.sanity)
+
+    def reference_at(self, times: np.ndarray, p=None) -> np.ndarray:
+        """eta_o at ``times`` (at most ``samples_per_chunk`` of them; rows of 6), for the position check.
+
+        The evaluation is shared: a call with the same times as the previous one (and the same
+        ``p``, where eta_o depends on p) reuses its value, so the runs of a batch, which share
+        their sample times, evaluate the reference once per chunk.
+        """
+        with np.errstate(all="ignore"):
+            padded = np.resize(times, self.samples_per_chunk)   # a last, shorter chunk is padded
+            args = self._p_args(p)
+            key = padded.tobytes() + (args[0].tobytes() if args and self._reference_depends_on_p else b"")
+            if key != self._reference_key:
+                self._reference_value, self._reference_key = self._reference(padded, *args), key
+            assert self._reference_value is not None
+            return self._reference_value.full().T[:len(times)]
+
+    # the names regiontrack.sweep uses (kept until it calls check_chunk and evaluate_outputs)
+    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
+        return self.first_divergent(chunk, previous_pitch)
+
+    def _first_failed_step(self, take: int):
+        return self.first_failed_step(self._step_watch, take)
+
+    def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
+        return self._evaluate(library, t, x, None)
+
+    # -- outputs
+    def evaluate_outputs(self, t: np.ndarray, x: np.ndarray, p=None) -> dict[str, np.ndarray]:
+        """Every output (:func:`output_function`, or the system's own) at samples ``t`` (n,) and
+        ``x`` (n, nx), at runtime parameters ``p`` (default: the current run's): one array per
+        output, a row per sample; a chunk per call into the compiled library."""
+        return self._evaluate(self.compile(), t, x, p)
+
+    def _evaluate(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray, p) -> dict[str, np.ndarray]:
+        fn = library["outputs_chunk"]
+        call = ZeroCopyCall(fn)
+        k = self.samples_per_chunk
+        n = len(t)
+        pad = (-n) % k
+        tp = np.r_[t, np.repeat(t[-1:], pad)]
+        xp = np.vstack([x, np.repeat(x[-1:], pad, axis=0)])
+        args = self._p_args(p)
+        collected: dict[str, list] = {name: [] for name in fn.name_out()}
+        with np.errstate(all="ignore"):
+            for i in range(0, n + pad, k):
+                for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k], *args)):
+                    collected[name].append(value.copy())
+        return {name: np.concatenate(v)[:n] for name, v in collected.items()}
+
+    # -- steppers
     def _stepper(self, library: CompiledLibrary, **options):
         """``stepper(xt) -> rows``: the next chunk of samples of [x; t] with the configured integrator.
 
@@ -230,13 +362,9 @@ class Simulator:
             return self._rk4_chunk
         if self.sim.integrator == "cvodes":
             return self._cvodes_chunk(library)
-        if hasattr(self.system, "vehicle_states"):      # a fleet: the per-sample checks name the vehicle
-            options = {"speed_states": (0, 0), "pitch_index": -1, **options}
-            names = [f"x[{i}]" for i in range(self.system.nx)]
-        else:
-            names = state_names(self.system)
+        names, options = self._hybrid_stepper_setup(options)
         return HybridStepper(library, self.sim, self.system.nx, self.samples_per_chunk, names,
-                             p=self.p if _n_p(self.system) else None,
+                             p=self.p if self.system.n_p else None,
                              n_samples=int(round(self.sim.duration / self.sim.output_step)), **options)
 
     def _diagnose(self, t_fail: float, last_xt: np.ndarray, reason: str) -> str:
@@ -246,7 +374,7 @@ class Simulator:
         try:
             return diagnose(self.system, t_fail, float(last_xt[-1]), last_xt[:-1], reason)
         except Exception:   # noqa: BLE001 - advice must never lose the results
-            return _advice(self.sim)
+            return integrator_advice(self.sim)
 
     def _rk4_chunk(self, xt: np.ndarray) -> np.ndarray:
         """One call into C: ``samples_per_chunk`` samples of [x; t], one row each."""
@@ -258,109 +386,16 @@ class Simulator:
         self._step_watch = watch.copy()
         return XT.copy()
 
-    def _first_failed_step(self, take: int):
-        """(row, reason) of the first sample after an integration step that failed a check of
-        :func:`step_watch` (the samples before it are clean), else (None, '')."""
-        watch = getattr(self, "_step_watch", None)
-        if watch is None:
-            return None, ""
-        failed = np.flatnonzero(watch[:take, 1] > 0)
-        if failed.size == 0:
-            return None, ""
-        t_bad, cause, x = watch[failed[0], 0], int(watch[failed[0], 1]), watch[failed[0], 2:]
-        names = state_names(self.system)
-        if cause == 1:
-            j = int(np.flatnonzero(~np.isfinite(x))[0])
-            reason = f"{names[j]} became {x[j]} (not finite)"
-        elif cause == 2:
-            reason = (f"eta[4] (theta) = {x[4]:.6g} rad reached or crossed the Euler-angle singularity "
-                      "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
-        else:
-            j = V.start + int(np.argmax(np.abs(x[V])))
-            reason = f"{names[j]} = {x[j]:.4g} exceeds simulation.sanity.max_speed = {self.sim.sanity.max_speed:g}"
-        return int(failed[0]), (f"at t = {t_bad:.6g} s (checked at the integration step ending there, "
-                                f"between saved samples): {reason}")
+    def _cvodes_chunk(self, library: CompiledLibrary) -> CvodesChunks:
+        """A stepper that integrates one chunk with CVODES (BDF) over the compiled right side
+        (``self.integrator`` is its CasADi integrator)."""
+        stepper = CvodesChunks(library, self.sim, self.samples_per_chunk, self.p if self.system.n_p else None)
+        self.integrator = stepper.integrator
+        return stepper
 
-    def _cvodes_chunk(self, library: CompiledLibrary):
-        """A stepper that integrates one chunk with CVODES (BDF) over the compiled right side."""
-        grid = self.sim.output_step * np.arange(1, self.samples_per_chunk + 1)
-        dae = library["cvodes_rhs"]
-        integrator = ca.integrator(
-            "chunk", "cvodes", dae, 0.0, grid,
-            {"abstol": self.sim.atol, "reltol": self.sim.rtol, "max_num_steps": self.sim.max_num_steps,
-             "linear_solver": "csparse", "newton_scheme": "direct"},
-        )
-        self.integrator = integrator
-
-        def step(xt: np.ndarray) -> np.ndarray:
-            t0 = float(xt[-1])
-            with np.errstate(all="ignore"):
-                xf = np.array(integrator(x0=xt[:-1], p=np.r_[t0, self._p_args()[0]] if self._p_args() else t0)["xf"])
-            return np.vstack([xf, t0 + grid]).T
-
-        return step
-
-    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
-        """(row, reason) of the first sample that is non-finite or out of bounds, else (None, '').
-
-        ``previous_pitch`` (the pitch of the sample before the chunk) lets a crossing of
-        theta = +-90 deg between two samples be seen as a sign change of cos theta.
-        """
-        names = state_names(self.system)
-        sanity = self.sim.sanity
-        x = chunk[:, :-1]
-        bad = ~np.isfinite(x)
-        with np.errstate(all="ignore"):
-            times = np.resize(chunk[:, -1], self.samples_per_chunk)   # a last, shorter chunk is padded
-            eta_o = self._reference(times, *self._p_args()).full().T[:len(chunk)]
-            distance = np.linalg.norm(x[:, :3] - eta_o[:, :3], axis=1)
-        far = ~(distance <= sanity.max_position_error)
-        speed = np.abs(x[:, V]) > sanity.max_speed
-        params = np.abs(x[:, self.system.state.theta_hat]) > sanity.max_parameter
-        with np.errstate(all="ignore"):
-            cos_pitch = np.cos(x[:, 4])
-            before = np.r_[np.cos(previous_pitch) if previous_pitch is not None else cos_pitch[0], cos_pitch[:-1]]
-            pitch = (np.abs(cos_pitch) < np.cos(PITCH_LIMIT)) | (before * cos_pitch < 0)
-        rows = np.flatnonzero(bad.any(1) | far | speed.any(1) | params.any(1) | pitch)
-        if rows.size == 0:
-            return None, ""
-        r = rows[0]
-        if bad[r].any():
-            j = int(np.flatnonzero(bad[r])[0])
-            return r, f"{names[j]} became {x[r, j]} (not finite)"
-        if far[r]:
-            return r, (f"the position is {distance[r]:.4g} m from the reference point eta_o, beyond "
-                       f"simulation.sanity.max_position_error = {sanity.max_position_error:g} m")
-        if pitch[r]:
-            return r, (f"eta[4] (theta) = {x[r, 4]:.6g} rad reached or crossed the Euler-angle singularity "
-                       "(|cos theta| < 1e-3 or theta crossed +-90 deg), where J2(eta) is singular")
-        if speed[r].any():
-            j = V.start + int(np.flatnonzero(speed[r])[0])
-            return r, (f"{names[j]} = {x[r, j]:.4g} exceeds simulation.sanity.max_speed = "
-                       f"{sanity.max_speed:g}")
-        j = self.system.state.theta_hat.start + int(np.flatnonzero(params[r])[0])
-        return r, (f"{names[j]} = {x[r, j]:.4g} exceeds simulation.sanity.max_parameter = "
-                   f"{sanity.max_parameter:g}")
-
-    def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Evaluate the output function at every sample, a chunk per call into C."""
-        fn = library["outputs_chunk"]
-        call = ZeroCopyCall(fn)
-        k = self.samples_per_chunk
-        n = len(t)
-        pad = (-n) % k
-        tp = np.r_[t, np.repeat(t[-1:], pad)]
-        xp = np.vstack([x, np.repeat(x[-1:], pad, axis=0)])
-        collected: dict[str, list] = {name: [] for name in fn.name_out()}
-        with np.errstate(all="ignore"):
-            for i in range(0, n + pad, k):
-                for name, value in zip(collected, call(tp[i:i + k], xp[i:i + k], *self._p_args())):
-                    collected[name].append(value.copy())
-        return {name: np.concatenate(v)[:n] for name, v in collected.items()}
-
-
+    # -- runtime parameters
     def _parameters(self, p) -> np.ndarray:
-        if not _n_p(self.system):
+        if not self.system.n_p:
             if p is not None and np.size(p):
                 raise ValueError("this system has no runtime parameters (its config marks none)")
             return np.zeros(0)
@@ -375,9 +410,29 @@ class Simulator:
             raise ValueError(f"p must be finite; entries {list(np.flatnonzero(~np.isfinite(p)))} are not")
         return p
 
-    def _p_args(self) -> list[np.ndarray]:
-        """[p] for the compiled calls of a parametric system, [] otherwise."""
-        return [self.p] if _n_p(self.system) else []
+    def _p_args(self, p=None) -> list[np.ndarray]:
+        """[p] (default: the current run's) for the compiled calls of a parametric system, [] otherwise."""
+        if not self.system.n_p:
+            return []
+        return [self.p if p is None else np.asarray(p, dtype=float)]
+
+
+@dataclass
+class _Trajectory:
+    """The samples a run keeps, a block per chunk, and how it ends."""
+
+    times: list[np.ndarray]
+    states: list[np.ndarray]
+    status: str = "completed"
+    message: str = ""
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep samples (rows [x; t])."""
+        self.times.append(rows[:, -1])
+        self.states.append(rows[:, :-1])
+
+    def end(self, status: str, message: str) -> None:
+        self.status, self.message = status, message
 
 
 def simulate(system: System, **kwargs) -> Results:
