@@ -39,7 +39,6 @@ ALLOWLIST = {
     "benchmarks/energy.py",                                 # issue13
     "benchmarks/energy.py:write_report",                    # issue13
     "benchmarks/stiff.py:main",                             # issue17
-    "benchmarks/_reference.py",                             # no owner yet: the independent oracle (issue 10)
     "regiontrack/system.py:build",                          # issue10e
     "regiontrack/cli.py:_parser",                           # issue10e
     "regiontrack/cli.py:_dispatch",                         # issue10e
