@@ -20,10 +20,8 @@ FUNCTION_LINES = 80
 #: "path" (a module over MODULE_LINES) or "path:Qualified.name" (a function over FUNCTION_LINES),
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
-    "regiontrack/compiled.py",                              # issue10c
-    "regiontrack/compiled.py:compile_functions",            # issue10c
-    "regiontrack/simulation.py",                            # issue10c
-    "regiontrack/simulation.py:Simulator.run",              # issue10c
+    "regiontrack/compiled/library.py:compile_functions",    # issue10c
+    "regiontrack/simulation/simulator.py:Simulator.run",    # issue10c
     "benchmarks/speed.py",                                  # issue10d
     "benchmarks/speed.py:per_step",                         # issue10d
     "benchmarks/speed.py:end_to_end_section",               # issue10d
