@@ -21,7 +21,6 @@ FUNCTION_LINES = 80
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
     "regiontrack/compiled/library.py:compile_functions",    # issue10c
-    "regiontrack/simulation/simulator.py:Simulator.run",    # issue10c
     "benchmarks/speed.py",                                  # issue10d
     "benchmarks/speed.py:per_step",                         # issue10d
     "benchmarks/speed.py:end_to_end_section",               # issue10d
