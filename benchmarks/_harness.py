@@ -4,7 +4,8 @@ files (CSV, JSON) and reports rendered from jinja2 templates (``benchmarks/templ
 A benchmark measures, writes its data (``results/<name>.csv`` / ``.json``), and renders its report
 from that data only, so ``--report-only`` (:func:`add_report_only`) re-renders a report without
 measuring again and no sentence of a report outlives the numbers it describes.  Scripts adopt it one
-at a time: ``derivatives.py`` does; ``stiff.py`` has its own template (``templates/stiff.md.j2``).
+at a time: ``derivatives.py``, ``speed.py``, ``parametric.py``, ``fleet.py`` and ``bluerov2.py`` do;
+``stiff.py`` has its own template (``templates/stiff.md.j2``).
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ import math
 import os
 import platform
 import time
+from collections.abc import Callable, Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import jinja2
 import numpy as np
@@ -27,20 +29,40 @@ HERE = Path(__file__).resolve().parent
 TEMPLATES = HERE / "templates"
 RESULTS = HERE / "results"
 
-__all__ = ["median_us", "machine_info", "sci", "markdown_table", "write_csv", "read_csv", "write_json",
+__all__ = ["timed_s", "median_us", "round_robin", "machine_info", "sci", "markdown_table", "write_csv", "read_csv",
+           "write_json",
            "read_json", "render", "add_report_only"]
 
 
 # ----------------------------------------------------------------------------- timing
-def median_us(fn: Callable[[], Any], repeats: int) -> float:
-    """Median wall time of ``fn()`` in microseconds over ``repeats`` calls (after one warm-up call)."""
-    fn()
+def timed_s(fn: Callable[[], Any], repeats: int, warmup: int = 1) -> list[float]:
+    """Wall seconds of each of ``repeats`` calls of ``fn()`` (after ``warmup`` untimed calls)."""
+    for _ in range(warmup):
+        fn()
     samples = []
     for _ in range(repeats):
         start = time.perf_counter_ns()
         fn()
-        samples.append(time.perf_counter_ns() - start)
-    return float(np.median(samples)) / 1e3
+        samples.append((time.perf_counter_ns() - start) * 1e-9)
+    return samples
+
+
+def median_us(fn: Callable[[], Any], repeats: int) -> float:
+    """Median wall time of ``fn()`` in microseconds over ``repeats`` calls (after one warm-up call)."""
+    return float(np.median(timed_s(fn, repeats))) * 1e6
+
+
+def round_robin(tasks: dict[Any, Callable[[], list[float]]], rounds: int, warmup: bool = True) -> dict[Any, list]:
+    """Samples of every task, timed in turns: each round calls every task once (a task returns a
+    list of samples), so a change in the machine's load hits all tasks alike."""
+    samples: dict[Any, list] = {key: [] for key in tasks}
+    if warmup:
+        for fn in tasks.values():
+            fn()
+    for _ in range(rounds):
+        for key, fn in tasks.items():
+            samples[key] += fn()
+    return samples
 
 
 # ----------------------------------------------------------------------------- machine
@@ -84,13 +106,15 @@ def markdown_table(header: Sequence[str], body: Iterable[Sequence[str]]) -> str:
 
 
 # ----------------------------------------------------------------------------- data files
-def write_csv(rows: list[dict], path: Path) -> None:
-    """Rows of one dict each; floats with 7 significant digits."""
+def write_csv(rows: list[dict], path: Path, float_format: str | None = ".6e") -> None:
+    """Rows of one dict each; floats formatted with ``float_format`` (default: 7 significant digits;
+    None: ``repr``, every digit)."""
     with open(path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
         writer.writeheader()
         for r in rows:
-            writer.writerow({k: (f"{v:.6e}" if isinstance(v, float) else v) for k, v in r.items()})
+            writer.writerow({k: ((format(v, float_format) if float_format else repr(v)) if isinstance(v, float) else v)
+                             for k, v in r.items()})
 
 
 def read_csv(path: Path, numeric: Sequence[str]) -> list[dict]:
@@ -124,11 +148,14 @@ def read_json(path: Path) -> Any:
 
 
 # ----------------------------------------------------------------------------- reports
-def render(template: str, data: dict[str, Any]) -> str:
-    """Render ``templates/<template>`` with ``data`` (StrictUndefined: a missing name is an error)."""
+def render(template: str, data: dict[str, Any], filters: dict[str, Callable] | None = None) -> str:
+    """Render ``templates/<template>`` with ``data`` (StrictUndefined: a missing name is an error).
+
+    Filters: ``sci`` (:func:`sci`), ``fs`` (a Python format spec: ``{{ x | fs(",.0f") }}``) and ``filters``.
+    """
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
-    env.filters.update(sci=sci)
+    env.filters.update(sci=sci, fs=format, **(filters or {}))
     env.globals.update(markdown_table=markdown_table)
     return env.get_template(template).render(**data)
 

@@ -41,8 +41,8 @@ import math
 import pathlib
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import casadi as ca
 import mpmath as mp
@@ -53,9 +53,19 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import _reference as ref  # noqa: E402  (benchmarks/_reference.py)
-from _harness import (add_report_only, machine_info, markdown_table, median_us, read_csv, read_json,  # noqa: E402
-                      render, write_csv, write_json)
+from _harness import (  # noqa: E402
+    add_report_only,
+    machine_info,
+    markdown_table,
+    median_us,
+    read_csv,
+    read_json,
+    render,
+    write_csv,
+    write_json,
+)
 from _harness import sci as fmt  # noqa: E402
+
 import regiontrack as rt  # noqa: E402
 from regiontrack.kinematics import jacobian  # noqa: E402
 
@@ -428,7 +438,7 @@ def method_evaluators(impl: Implementations, state: State) -> dict[str, dict[str
 
     def cs_yd():
         cols = []
-        for k, n in enumerate(names):
+        for n in names:
             th = {m: complex(x) for m, x in zip(names, theta)}
             th[n] += 1j * CS_STEP
             cols.append(np.imag(cs.inverse_dynamics(th, eta, v, vr_in, ar_in)) / CS_STEP)
@@ -515,7 +525,8 @@ def time_methods(impl: Implementations, state: State, repeats: int, mp_repeats: 
     for q in QUANTITIES:
         for method, fn in evaluators[q].items():
             h = 1e-4 if method.startswith("FD") else None
-            rows.append(dict(config=impl.name, quantity=q, method=method, us=median_us(lambda: fn(h), repeats)))
+            rows.append(dict(config=impl.name, quantity=q, method=method,
+                             us=median_us(lambda fn=fn, h=h: fn(h), repeats)))
 
     def mp_exact(q):
         with mp.workdps(ref.MP_DPS):
@@ -528,13 +539,14 @@ def time_methods(impl: Implementations, state: State, repeats: int, mp_repeats: 
 
     for q in QUANTITIES:
         rows.append(dict(config=impl.name, quantity=q, method="mpmath (exact formula)",
-                         us=median_us(lambda: mp_exact(q), mp_repeats)))
+                         us=median_us(lambda q=q: mp_exact(q), mp_repeats)))
     with mp.workdps(ref.MP_DPS):
         t, eta, v = mp.mpf(state.t), ref.MPMATH.array(state.eta), ref.MPMATH.array(state.v)
         direction = law.J(eta) @ v
         for q, fun in (("vr_dot", law.reference_velocity), ("dxi_dot", law.region_error)):
             rows.append(dict(config=impl.name, quantity=q, method="mpmath.diff",
-                             us=median_us(lambda: ref.mp_line_derivative(fun, t, eta, direction), mp_repeats)))
+                             us=median_us(lambda fun=fun: ref.mp_line_derivative(fun, t, eta, direction),
+                                           mp_repeats)))
     th = impl.system.theta_true
     rows.append(dict(config=impl.name, quantity="(all)", method="system.controller call", us=median_us(
         lambda: impl.toolkit.controller(state.t, state.eta, state.v, th), repeats)))
@@ -624,7 +636,7 @@ def headline_table(agg, configs: list[str], counts: dict) -> str:
     for c in configs:
         for q in QUANTITIES:
             for cls in CLASSES:
-                key = lambda m, s="": agg.get((c, q, cls, m, s), (math.nan, "rel"))  # noqa: E731
+                key = lambda m, s="", c=c, q=q, cls=cls: agg.get((c, q, cls, m, s), (math.nan, "rel"))  # noqa: E731
                 mark = " †" if key("AD")[1] == "abs" else ""
                 best_c, h_c = _best_step(agg, c, q, cls, "FD central")
                 best_f, h_f = _best_step(agg, c, q, cls, "FD forward")
