@@ -1,8 +1,10 @@
-"""Benchmark reports are rendered from their saved data: the committed report of benchmarks/derivatives.py
-is exactly what its template makes of the committed CSV and JSON, and the shared harness is strict."""
+"""Benchmark reports are rendered from their saved data: the committed report of every benchmark
+script with a template (derivatives, speed and the README's speed block) is exactly what its
+template makes of the committed CSV and JSON, and the shared harness is strict."""
 
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 
@@ -10,6 +12,8 @@ import jinja2
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+RESULTS = BENCHMARKS / "results"
+README = BENCHMARKS.parent / "README.md"
 sys.path.insert(0, str(BENCHMARKS))
 import _harness as harness  # noqa: E402
 
@@ -18,10 +22,35 @@ def test_committed_derivatives_report_is_rendered_from_its_data():
     """A number edited into derivatives.md by hand, or data re-measured without re-rendering, fails here."""
     import derivatives
 
-    results = BENCHMARKS / "results"
-    rows, data = derivatives.load_data(results, "derivatives")
-    assert (results / "derivatives.md").read_text() == derivatives.render_report(rows, data, "derivatives")
+    rows, data = derivatives.load_data(RESULTS, "derivatives")
+    assert (RESULTS / "derivatives.md").read_text() == derivatives.render_report(rows, data, "derivatives")
     assert len(rows) > 1000 and data["settings"]["quick"] is False
+
+
+def test_committed_speed_report_and_readme_block_are_rendered_from_their_data():
+    from _speed import report
+
+    data = report.load(RESULTS, "speed")
+    assert (RESULTS / "speed.md").read_text() == report.render_report(data, "speed")
+    block = re.search(r"<!-- begin speed [^\n]*-->\n(.*?)<!-- end speed -->", README.read_text(), re.S).group(1)
+    assert block == report.render_readme(data, "speed")
+    assert data.meta["settings"]["quick"] is False and len(data.rows) > 200
+
+
+def test_speed_report_quotes_the_data_not_the_current_configs():
+    """The integrator and tolerances a sentence names are the ones the run used (speed.json), and a
+    changed median changes the report: no sentence outlives its numbers."""
+    from _speed import report
+
+    data = report.load(RESULTS, "speed")
+    data.meta["integrators"]["paper_cube"] = {"integrator": "auto", "step": None, "rtol": 1e-10, "atol": 1e-10}
+    text = report.render_report(data, "speed")
+    assert "rtol = atol = 1e-10" in text and "rtol = atol = 1e-8) has to resolve" not in text
+    assert "paper cube (auto)" in report.render_readme(data, "speed")
+    before = report.render_report(data, "speed")
+    row = next(r for r in data.rows if (r["section"], r["config"], r["item"]) == ("per_step", "cube", "rollout"))
+    row["median"] *= 2
+    assert report.render_report(data, "speed") != before
 
 
 def test_harness_templates_are_strict(tmp_path, monkeypatch):
@@ -36,7 +65,18 @@ def test_harness_csv_and_json_round_trip(tmp_path):
     harness.write_csv(rows, tmp_path / "r.csv")
     back = harness.read_csv(tmp_path / "r.csv", ["x"])
     assert back[0]["x"] == pytest.approx(1.234568, rel=1e-7) and back[1]["step"] == "1e-06"
+    harness.write_csv(rows[:1], tmp_path / "exact.csv", float_format=None)
+    assert harness.read_csv(tmp_path / "exact.csv", ["x"])[0]["x"] == 1.234567891
     harness.write_json({"v": [1.5, float("inf")], "n": 3}, tmp_path / "d.json")
     assert harness.read_json(tmp_path / "d.json") == {"v": [1.5, None], "n": 3}
     assert [harness.sci(x) for x in (None, float("nan"), 0.0, 1.23e-7)] == ["-", "-", "0", "1.2e-07"]
     assert harness.markdown_table(["a", "b"], [["1", "2"]]) == "| a | b |\n|---|---|\n| 1 | 2 |"
+
+
+def test_harness_timing_and_round_robin():
+    calls = []
+    samples = harness.timed_s(lambda: calls.append(1), 4, warmup=2)
+    assert len(samples) == 4 and len(calls) == 6 and all(s >= 0 for s in samples)
+    order = []
+    out = harness.round_robin({"a": lambda: order.append("a") or [1.0], "b": lambda: order.append("b") or [2.0]}, 3)
+    assert order == ["a", "b"] * 4 and out == {"a": [1.0] * 3, "b": [2.0] * 3}
