@@ -6,8 +6,11 @@ Usage::
     .venv/bin/python benchmarks/fleet.py            # N = 1, 2, 4, 8, 16, 32 (long: compiles)
     .venv/bin/python benchmarks/fleet.py --quick    # N = 1, 2, 4, 8, one repeat
 
-Writes ``benchmarks/results/fleet.md``, ``fleet.csv`` and ``fleet.png`` (``--quick``:
-``fleet_quick.*``).  The group is configs/fleet_sphere.yaml with ``fleet.count = N`` on a grid,
+    .venv/bin/python benchmarks/fleet.py --report-only   # re-render report and figure from the saved data
+
+Writes ``benchmarks/results/fleet.csv`` (one row per N and pair mode) and ``fleet.json`` (settings,
+load, duration), then ``fleet.md`` (``templates/fleet.md.j2``) and ``fleet.png`` from them
+(``--quick``: ``fleet_quick.*``).  The group is configs/fleet_sphere.yaml with ``fleet.count = N`` on a grid,
 once with all N(N-1)/2 pairs and once with each vehicle's k = 3 nearest neighbours at t = 0
 (``fleet.neighbours: 3``).  Per N and pair mode:
 
@@ -25,7 +28,6 @@ the same run.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import statistics
 import sys
@@ -37,7 +39,11 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _harness import add_report_only, read_csv, read_json, render, round_robin, timed_s, write_csv, write_json  # noqa: E402
 
 from regiontrack.compiled import compile_functions  # noqa: E402
 from regiontrack.fleet import build_fleet  # noqa: E402
@@ -45,6 +51,7 @@ from regiontrack.simulation import ZeroCopyCall, rk4_step, rollout_function  # n
 
 STEPS = 1000
 NEIGHBOURS = 3
+NUMERIC = ("build_s", "generate_s", "compile_s", "step_us", "step_per_vehicle_us", "step_min_us")
 
 
 def config(n: int, neighbours) -> dict:
@@ -76,25 +83,17 @@ def prepare(n: int, neighbours, cache: str) -> dict:
 
 def time_round_robin(entries: list[dict], repeats: int) -> None:
     """Per-step cost of every entry, timed in turns (so that load changes hit all alike)."""
-    for _ in range(repeats):
-        for e in entries:
-            t0 = time.perf_counter()
-            e["call"](e["xt0"], 1e-3)
-            e["times"].append(time.perf_counter() - t0)
-    for e in entries:
-        per_step = statistics.median(e["times"]) / STEPS
+    samples = round_robin({i: (lambda e=e: timed_s(lambda: e["call"](e["xt0"], 1e-3), 1, warmup=0))
+                           for i, e in enumerate(entries)}, repeats, warmup=False)
+    for i, e in enumerate(entries):
+        times = samples[i]
+        per_step = statistics.median(times) / STEPS
         e["row"].update(step_us=1e6 * per_step, step_per_vehicle_us=1e6 * per_step / e["row"]["N"],
-                        step_min_us=1e6 * min(e["times"]) / STEPS)
+                        step_min_us=1e6 * min(times) / STEPS)
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N up to 8, one repeat")
-    parser.add_argument("--sizes", type=int, nargs="*", help="override the list of N")
-    args = parser.parse_args(argv)
-    sizes = args.sizes or ([1, 2, 4, 8] if args.quick else [1, 2, 4, 8, 16, 32])
-    repeats = 5 if args.quick else 21
-    began = time.perf_counter()
+def measure(sizes: list[int], repeats: int) -> list[dict]:
+    """Build and compile every (N, pair mode), then time them all in turns."""
     with tempfile.TemporaryDirectory() as cache:
         entries = []
         for n in sizes:
@@ -102,40 +101,29 @@ def main(argv=None):
                 entries.append(prepare(n, neighbours, cache))
                 print(entries[-1]["row"], flush=True)
         time_round_robin(entries, repeats)
-        rows = [e["row"] for e in entries]
-    for row in rows:
-        print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
-    out = ROOT / "benchmarks" / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    stem = "fleet_quick" if args.quick else "fleet"
-    with open(out / f"{stem}.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    base = next(r for r in rows if r["N"] == sizes[0])
-    lines = [f"# Group closed loop: cost against N (`benchmarks/fleet.py{' --quick' if args.quick else ''}`)", "",
-             f"configs/fleet_sphere.yaml with fleet.count = N; RK4 at h = 1 ms, {STEPS} steps per call into C, "
-             f"median of {repeats} calls, timed in turns across all rows (the plain rollout, without the Simulator's "
-             f"in-loop sanity watch); cold generate + compile (gcc -O3) of the RK4 step and rollout. "
-             f"Shared machine (2 cores, load average {os.getloadavg()[0]:.1f} at the end): a call that is preempted "
-             f"takes 10x longer, so the median measures the scheduler as much as the code; the minimum over the "
-             f"calls is the uncontended cost, and the ratios use it. "
-             f"Total {time.perf_counter() - began:.0f} s.", "",
-             "| N | pairs | interacting pairs | closed_loop instructions | build s | generate s | compile s "
-             "| us per step (median) | (min) | us per vehicle-step (min) | step cost / N=1 (min) |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for r in rows:
-        lines.append(f"| {r['N']} | {r['pairs']} | {r['interacting_pairs']} | {r['instructions']} | {r['build_s']:.2f} "
-                     f"| {r['generate_s']:.2f} | {r['compile_s']:.1f} | {r['step_us']:.1f} | {r['step_min_us']:.1f} "
-                     f"| {r['step_min_us'] / r['N']:.2f} | {r['step_min_us'] / base['step_min_us']:.1f} |")
-    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+        return [e["row"] for e in entries]
 
+
+def load_data(stem: str) -> tuple[list[dict], dict]:
+    rows = read_csv(RESULTS / f"{stem}.csv", NUMERIC)
+    for r in rows:
+        for key in ("N", "interacting_pairs", "instructions"):
+            r[key] = int(r[key])
+    return rows, read_json(RESULTS / f"{stem}.json")
+
+
+def render_report(rows: list[dict], data: dict) -> str:
+    base = next(r for r in rows if r["N"] == data["sizes"][0])
+    return render("fleet.md.j2", {"rows": rows, "d": data, "base": base, "steps": STEPS})
+
+
+def plot(rows: list[dict], sizes: list[int], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    base = next(r for r in rows if r["N"] == sizes[0])
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     for mode in sorted({r["pairs"] for r in rows}):
         sel = [r for r in rows if r["pairs"] == mode]
@@ -155,7 +143,32 @@ def main(argv=None):
     axes[2].set_ylabel("compile s (cold, -O3)")
     fig.suptitle("regiontrack.fleet: cost against the number of vehicles")
     fig.tight_layout()
-    fig.savefig(out / f"{stem}.png", dpi=110)
+    fig.savefig(path, dpi=110)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="N up to 8, one repeat")
+    parser.add_argument("--sizes", type=int, nargs="*", help="override the list of N")
+    add_report_only(parser)
+    args = parser.parse_args(argv)
+    stem = "fleet_quick" if args.quick else "fleet"
+    if not args.report_only:
+        sizes = args.sizes or ([1, 2, 4, 8] if args.quick else [1, 2, 4, 8, 16, 32])
+        repeats = 5 if args.quick else 21
+        began = time.perf_counter()
+        rows = measure(sizes, repeats)
+        for row in rows:
+            print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        write_csv(rows, RESULTS / f"{stem}.csv", float_format=None)
+        write_json({"quick": args.quick, "sizes": sizes, "repeats": repeats, "load_average_end": os.getloadavg()[0],
+                    "elapsed_s": time.perf_counter() - began}, RESULTS / f"{stem}.json")
+    rows, data = load_data(stem)
+    text = render_report(rows, data)
+    (RESULTS / f"{stem}.md").write_text(text)
+    print(text)
+    plot(rows, data["sizes"], RESULTS / f"{stem}.png")
     return 0
 
 

@@ -5,8 +5,10 @@ Usage::
 
     .venv/bin/python benchmarks/parametric.py            # 100 variants each way (several minutes of gcc)
     .venv/bin/python benchmarks/parametric.py --quick    # 10 variants each way
+    .venv/bin/python benchmarks/parametric.py --report-only   # re-render the report from the saved data
 
-Writes ``benchmarks/results/parametric.md`` and ``parametric.json`` (``--quick``: ``parametric_quick.*``).
+Writes ``benchmarks/results/parametric.json`` (the measurements) and ``parametric.md``, rendered from
+it by ``templates/parametric.md.j2`` (``--quick``: ``parametric_quick.*``).
 
 Config: configs/cube.yaml (RK4 at 1 kHz) cut to ``--duration`` s, with
 ``parameters: [controller.Kv, regions[0].half_widths, regions[1].half_widths]``.
@@ -28,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import platform
 import statistics
 import sys
@@ -40,7 +41,11 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _harness import add_report_only, read_json, render, write_json  # noqa: E402
 
 import regiontrack as rt  # noqa: E402
 from regiontrack.compiled import compile_functions  # noqa: E402
@@ -90,106 +95,91 @@ def per_call_library(system, cache: Path, name: str):
                              cache_dir=cache)
 
 
+def measure_compile(cfg: dict, pcfg: dict, rng, cache: Path, repeats: int) -> dict:
+    """1. Generate + compile + load per variant: baked numbers (a new program each) vs runtime parameters."""
+    baked_compile = []
+    for k in range(repeats):
+        lib = Simulator(rt.build(baked(cfg, variant(rng))), cache_dir=cache / f"b{k}", progress=False).compile()
+        baked_compile.append(lib.generate_seconds + lib.compile_seconds + lib.load_seconds)
+    first = Simulator(rt.build(pcfg), cache_dir=cache / "p", progress=False).compile()
+    second = []
+    for _ in range(repeats):
+        other = dict(baked(pcfg, variant(rng)), parameters=MARKED)   # other defaults, same structure
+        lib = Simulator(rt.build(other), cache_dir=cache / "p", progress=False).compile()
+        assert lib.cache_hit and lib.key == first.key
+        second.append(lib.generate_seconds + lib.compile_seconds + lib.load_seconds)
+    return {"baked_per_variant_s": statistics.median(baked_compile),
+            "parametric_first_s": first.generate_seconds + first.compile_seconds + first.load_seconds,
+            "parametric_later_variant_s": statistics.median(second)}
+
+
+def measure_per_call(cfg: dict, pcfg: dict, rng, cache: Path, repeats: int, calls: int) -> dict:
+    """2. Per-call cost of the controller and one RK4 step, the same numbers baked vs through p."""
+    same = variant(rng)
+    sys_b = rt.build(baked(cfg, same))
+    sys_p = rt.build(pcfg)
+    assert sys_b.nx == sys_p.nx
+    p = sys_p.parameter_vector(same)
+    # the Simulator compiles only what a run calls in C: build the controller and one RK4 step apart
+    lib_b = per_call_library(sys_b, cache / "p", "rt_bench_baked")
+    lib_p = per_call_library(sys_p, cache / "p", "rt_bench_param")
+    x0 = sys_b.x0
+    ctrl_args = [0.5, x0[:6], x0[6:12], x0[12:12 + sys_b.n_theta]]
+    return {
+        "controller_baked_us": 1e6 * per_call(lib_b["controller"], ctrl_args, repeats, calls),
+        "controller_parametric_us": 1e6 * per_call(lib_p["controller"], [*ctrl_args, p], repeats, calls),
+        "rk4_step_baked_us": 1e6 * per_call(lib_b["rk4_step"], [np.r_[x0, 0.5], 1e-3], repeats, calls),
+        "rk4_step_parametric_us": 1e6 * per_call(lib_p["rk4_step"], [np.r_[x0, 0.5], 1e-3, p], repeats, calls),
+    }
+
+
+def measure_loop(cfg: dict, pcfg: dict, rng, cache: Path, n_variants: int) -> dict:
+    """3. N variants end to end: one compile + N runs with p vs N builds + N compiles + N runs."""
+    variants = [variant(rng) for _ in range(n_variants)]
+    start = time.perf_counter()
+    system = rt.build(pcfg)
+    simulator = Simulator(system, cache_dir=cache / "loop_p", progress=False)
+    finals_p = [simulator.run(p=system.parameter_vector(v)).x[-1] for v in variants]
+    one_compile = time.perf_counter() - start
+    start = time.perf_counter()
+    finals_b = [Simulator(rt.build(baked(cfg, v)), cache_dir=cache / "loop_b", progress=False).run().x[-1]
+                for v in variants]
+    many_compiles = time.perf_counter() - start
+    gap = max(float(np.max(np.abs(a - b))) for a, b in zip(finals_p, finals_b))
+    return {"one_compile_s": one_compile, "n_compiles_s": many_compiles, "speedup": many_compiles / one_compile,
+            "max_final_state_gap": gap}
+
+
+def render_report(data: dict) -> str:
+    return render("parametric.md.j2", {"d": data})
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds per variant")
     parser.add_argument("--variants", type=int, default=None)
+    add_report_only(parser)
     args = parser.parse_args(argv)
-    n_variants = args.variants or (10 if args.quick else 100)
-    repeats = 3 if args.quick else 7
-    rng = np.random.default_rng(0)
-    cfg = base_config(args.duration)
-    pcfg = dict(copy.deepcopy(cfg), parameters=MARKED)
-    out: dict = {"machine": platform.platform(), "python": platform.python_version(),
-                 "duration_s": args.duration, "variants": n_variants, "marked": MARKED}
-
-    with tempfile.TemporaryDirectory() as tmp:
-        cache = Path(tmp)
-        # 1. compile per variant
-        baked_compile = []
-        for k in range(repeats):
-            lib = Simulator(rt.build(baked(cfg, variant(rng))), cache_dir=cache / f"b{k}", progress=False).compile()
-            baked_compile.append(lib.generate_seconds + lib.compile_seconds + lib.load_seconds)
-        first = Simulator(rt.build(pcfg), cache_dir=cache / "p", progress=False).compile()
-        second = []
-        for _ in range(repeats):
-            other = dict(baked(pcfg, variant(rng)), parameters=MARKED)   # other defaults, same structure
-            lib = Simulator(rt.build(other), cache_dir=cache / "p", progress=False).compile()
-            assert lib.cache_hit and lib.key == first.key
-            second.append(lib.generate_seconds + lib.compile_seconds + lib.load_seconds)
-        out["compile"] = {
-            "baked_per_variant_s": statistics.median(baked_compile),
-            "parametric_first_s": first.generate_seconds + first.compile_seconds + first.load_seconds,
-            "parametric_later_variant_s": statistics.median(second),
-        }
-
-        # 2. per-call cost, same numbers baked vs through p
-        same = variant(rng)
-        sys_b = rt.build(baked(cfg, same))
-        sys_p = rt.build(pcfg)
-        p = sys_p.parameter_vector(same)
-        # the Simulator compiles only what a run calls in C: build the controller and one RK4 step apart
-        lib_b = per_call_library(sys_b, cache / "p", "rt_bench_baked")
-        lib_p = per_call_library(sys_p, cache / "p", "rt_bench_param")
-        x0 = sys_b.x0
-        nx = sys_b.nx
-        ctrl_args = [0.5, x0[:6], x0[6:12], x0[12:12 + sys_b.n_theta]]
-        calls = 2000 if args.quick else 20000
-        out["per_call"] = {
-            "controller_baked_us": 1e6 * per_call(lib_b["controller"], ctrl_args, repeats, calls),
-            "controller_parametric_us": 1e6 * per_call(lib_p["controller"], [*ctrl_args, p], repeats, calls),
-            "rk4_step_baked_us": 1e6 * per_call(lib_b["rk4_step"], [np.r_[x0, 0.5], 1e-3], repeats, calls),
-            "rk4_step_parametric_us": 1e6 * per_call(lib_p["rk4_step"], [np.r_[x0, 0.5], 1e-3, p], repeats, calls),
-        }
-        assert nx == sys_p.nx
-
-        # 3. the N-variant loop
-        variants = [variant(rng) for _ in range(n_variants)]
-        start = time.perf_counter()
-        system = rt.build(pcfg)
-        simulator = Simulator(system, cache_dir=cache / "loop_p", progress=False)
-        finals_p = [simulator.run(p=system.parameter_vector(v)).x[-1] for v in variants]
-        one_compile = time.perf_counter() - start
-        start = time.perf_counter()
-        finals_b = []
-        for k, v in enumerate(variants):
-            finals_b.append(Simulator(rt.build(baked(cfg, v)), cache_dir=cache / "loop_b",
-                                      progress=False).run().x[-1])
-        many_compiles = time.perf_counter() - start
-        gap = max(float(np.max(np.abs(a - b))) for a, b in zip(finals_p, finals_b))
-        out["loop"] = {"one_compile_s": one_compile, "n_compiles_s": many_compiles,
-                       "speedup": many_compiles / one_compile, "max_final_state_gap": gap}
-
-    c, pc, lp = out["compile"], out["per_call"], out["loop"]
-    lines = [
-        "# Runtime parameters: compile saved, per-call cost",
-        "",
-        f"configs/cube.yaml, {args.duration:g} s per variant (RK4, 1 kHz), marked: `{', '.join(MARKED)}`.",
-        f"Medians of {repeats} repeats; {out['machine']}; the machine was shared with other jobs, so absolute",
-        "times are noisy: compare the columns of one row (measured side by side).",
-        "",
-        "| what | baked numbers (today) | runtime parameters | ratio |",
-        "|---|---|---|---|",
-        f"| build C + compile + load, per variant | {c['baked_per_variant_s']:.3f} s | "
-        f"{c['parametric_later_variant_s']:.4f} s (cache hit; first variant {c['parametric_first_s']:.3f} s) | "
-        f"{c['baked_per_variant_s'] / c['parametric_later_variant_s']:.0f}x |",
-        f"| compiled `controller`, per call | {pc['controller_baked_us']:.2f} us | {pc['controller_parametric_us']:.2f} us | "
-        f"{pc['controller_parametric_us'] / pc['controller_baked_us']:.2f} |",
-        f"| compiled `rk4_step`, per call | {pc['rk4_step_baked_us']:.2f} us | {pc['rk4_step_parametric_us']:.2f} us | "
-        f"{pc['rk4_step_parametric_us'] / pc['rk4_step_baked_us']:.2f} |",
-        f"| {n_variants} variants end to end (build, compile, run) | {lp['n_compiles_s']:.1f} s ({n_variants} compiles) | "
-        f"{lp['one_compile_s']:.1f} s (one compile) | {lp['speedup']:.1f}x |",
-        "",
-        f"Largest final-state difference between the two loops: {lp['max_final_state_gap']:.2e}.",
-        "",
-    ]
     name = "parametric_quick" if args.quick else "parametric"
-    results = ROOT / "benchmarks" / "results"
-    results.mkdir(parents=True, exist_ok=True)
-    (results / f"{name}.md").write_text("\n".join(lines))
-    (results / f"{name}.json").write_text(json.dumps(out, indent=2))
-    print("\n".join(lines))
+    if not args.report_only:
+        n_variants = args.variants or (10 if args.quick else 100)
+        repeats = 3 if args.quick else 7
+        rng = np.random.default_rng(0)
+        cfg = base_config(args.duration)
+        pcfg = dict(copy.deepcopy(cfg), parameters=MARKED)
+        out: dict = {"machine": platform.platform(), "python": platform.python_version(), "quick": args.quick,
+                     "repeats": repeats, "duration_s": args.duration, "variants": n_variants, "marked": MARKED}
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = Path(tmp)
+            out["compile"] = measure_compile(cfg, pcfg, rng, cache, repeats)
+            out["per_call"] = measure_per_call(cfg, pcfg, rng, cache, repeats, 2000 if args.quick else 20000)
+            out["loop"] = measure_loop(cfg, pcfg, rng, cache, n_variants)
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        write_json(out, RESULTS / f"{name}.json")
+    text = render_report(read_json(RESULTS / f"{name}.json"))
+    (RESULTS / f"{name}.md").write_text(text)
+    print(text)
     return 0
 
 

@@ -1,6 +1,7 @@
 """Benchmark reports are rendered from their saved data: the committed report of every benchmark
-script with a template (derivatives, speed and the README's speed block) is exactly what its
-template makes of the committed CSV and JSON, and the shared harness is strict."""
+script with a template (derivatives, speed and the README's speed block, parametric, fleet,
+bluerov2) is exactly what its template makes of the committed CSV and JSON, and the shared harness
+is strict."""
 
 from __future__ import annotations
 
@@ -51,6 +52,18 @@ def test_speed_report_quotes_the_data_not_the_current_configs():
     row = next(r for r in data.rows if (r["section"], r["config"], r["item"]) == ("per_step", "cube", "rollout"))
     row["median"] *= 2
     assert report.render_report(data, "speed") != before
+
+
+def test_committed_parametric_fleet_and_bluerov2_reports_are_rendered_from_their_data():
+    import bluerov2
+    import fleet
+    import parametric
+
+    assert (RESULTS / "parametric.md").read_text() == parametric.render_report(
+        harness.read_json(RESULTS / "parametric.json"))
+    rows, data = fleet.load_data("fleet")
+    assert (RESULTS / "fleet.md").read_text() == fleet.render_report(rows, data)
+    assert (RESULTS / "bluerov2.md").read_text() == bluerov2.render_report(harness.read_json(RESULTS / "bluerov2.json"))
 
 
 def test_harness_templates_are_strict(tmp_path, monkeypatch):
