@@ -46,6 +46,7 @@ from .cache import (
 from .compiler import DEFAULT_COMPILER_CANDIDATES, EnvironmentProblem, compiler_version, find_compiler
 from .library import CompiledLibrary, compile_functions
 from .loading import check_scalar_types, load_functions
+from .program import CompiledProgram, compile_program
 from .source import generate_source
 
 __all__ = [
@@ -60,6 +61,8 @@ __all__ = [
     "default_cache_dir",
     "find_compiler",
     "generate_source",
+    "CompiledProgram",
+    "compile_program",
     # the building blocks, importable from here as before the package split
     "DEFAULT_COMPILER_CANDIDATES",
     "MAX_DIAGNOSTIC_LINES",
