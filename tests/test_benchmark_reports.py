@@ -44,10 +44,24 @@ def test_speed_report_quotes_the_data_not_the_current_configs():
     from _speed import report
 
     data = report.load(RESULTS, "speed")
+    data.rows = [r for r in data.rows if r["section"] != "cvodes"]    # as a run measures them now: meta.solver
+    data = report.SpeedData(data.rows, data.meta)
     data.meta["integrators"]["paper_cube"] = {"integrator": "auto", "step": None, "rtol": 1e-10, "atol": 1e-10}
     text = report.render_report(data, "speed")
     assert "rtol = atol = 1e-10" in text and "rtol = atol = 1e-8) has to resolve" not in text
     assert "paper cube (auto)" in report.render_readme(data, "speed")
+    data.meta["solver"] = {   # the integrator's own statistics of the timed runs (Results.integrator_log)
+        "paper_cube": {"method": "auto", "dop853": {"accepted_steps": 1200, "rejected_steps": 30,
+                                                    "rhs_evaluations": 15000, "stiffness_detections": 1},
+                       "bdf": {"steps": 2500, "rhs_evaluations": 4000, "jacobian_setups": 700},
+                       "switches": [{"t_s": 0.0123, "to": "bdf", "reason": "stiff"}]},
+        "cube_cvodes": {"method": "cvodes", "cvodes": {"steps": 1474, "rhs_evaluations": 2228, "jacobian_setups": 577,
+                                                       "chunks": 13}}}
+    text = report.render_report(data, "speed")
+    assert ("(DOP853: 1,200 accepted and 30 rejected steps, 15,000 right-hand-side evaluations; BDF: 2,500 steps, "
+            "4,000 right-hand-side evaluations, 700 Jacobian setups; 1 switch: to bdf at t = 0.0123 s over the 65 s)"
+            in text)
+    assert "(1,474 steps and 2,228 right-hand-side evaluations, against 260 000 for RK4 at 1 kHz)" in text
     before = report.render_report(data, "speed")
     row = next(r for r in data.rows if (r["section"], r["config"], r["item"]) == ("per_step", "cube", "rollout"))
     row["median"] *= 2

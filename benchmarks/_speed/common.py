@@ -87,7 +87,7 @@ class Recorder:
 
     def __init__(self):
         self.rows: list[dict] = []
-        self.meta: dict = {"notes": {}, "regions": {}, "integrators": {}}
+        self.meta: dict = {"notes": {}, "regions": {}, "integrators": {}, "solver": {}}
 
     def add(self, section, config, item, quantity, unit, samples, n=None, note=""):
         samples = [float(s) for s in np.atleast_1d(samples)]

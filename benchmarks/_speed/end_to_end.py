@@ -68,6 +68,8 @@ def end_to_end(rec, cache, name, reps, label_extra=""):
             parts[k].append(tm.get(k, 0.0))
         parts["other"].append(wall - sum(tm.get(k, 0.0) for k in TIMING_KEYS))
     status, sim = res.results.status, res.config.simulation
+    # how the integrator worked over the run (Results.integrator_log, metrics.json's "integrator")
+    rec.meta["solver"][name] = res.results.integrator_log
     compress = inspect.signature(run_experiment).parameters["compress"].default
     rec.meta["results_npz"] = "compressed" if compress else "plain"     # how run_experiment writes it
     rec.meta["integrators"][name] = {"integrator": sim.integrator, "step": sim.step, "rtol": sim.rtol,
@@ -109,23 +111,6 @@ def fresh_process_run(rec, cache, name, config_path, reps, section="end_to_end",
     return statistics.median(walls), statistics.median(rss)
 
 
-def cvodes_counts(cfg, cache) -> dict:
-    """CVODES work over a whole run: steps and right-hand-side evaluations summed over the chunks
-    (the Simulator's own chunk stepper; ``integrator.stats()`` reports the last call)."""
-    system = rt.build(cfg)
-    sim = Simulator(system, cache_dir=cache, progress=False)
-    stepper = sim._cvodes_chunk(sim.compile())
-    xt = np.r_[system.x0, 0.0]
-    total = {"nsteps": 0, "nfevals": 0, "nlinsetups": 0}
-    duration = system.config.simulation.duration
-    while xt[-1] < duration - 1e-9:
-        xt = stepper(xt)[-1]
-        stats = sim.integrator.stats()
-        for key in total:
-            total[key] += int(stats.get(key, 0))
-    return total
-
-
 def end_to_end_section(settings, rec, cache):
     say("\n== end to end (regiontrack run --no-plots)")
     res_rk4 = end_to_end(rec, cache, "cube", settings.e2e_reps)
@@ -134,9 +119,7 @@ def end_to_end_section(settings, rec, cache):
     _cold_in_process(settings, rec)
     _fresh_processes(settings, rec, cache)
     _paper_gains_rk4(rec, cache)
-    _record_counts(rec, "paper_cube", CONFIGS["paper_cube"], cache, "over the 65 s run")
-    say(f"  stiff integrator on the paper gains: {rec.get('cvodes', 'paper_cube', 'nsteps')} steps, "
-        f"{rec.get('cvodes', 'paper_cube', 'nfevals')} right-hand-side evaluations")
+    say(f"  the paper gains' integrator over the run: {rec.meta['solver'].get('paper_cube')}")
     if not settings.quick:
         _tuned_with_cvodes(rec, cache, res_rk4)
 
@@ -184,11 +167,6 @@ def _paper_gains_rk4(rec, cache):
     say(f"  paper gains with RK4 at 1 kHz: {message[:120]}")
 
 
-def _record_counts(rec, name, cfg, cache, what):
-    for key, value in cvodes_counts(cfg, cache).items():
-        rec.add("cvodes", name, key, f"CVODES {key} {what}", "1", [value])
-
-
 def _tuned_with_cvodes(rec, cache, res_rk4):
     """The tuned config with the stiff integrator, for comparison (3 runs, the first may compile)."""
     cfg = load_cfg("cube")
@@ -209,5 +187,5 @@ def _tuned_with_cvodes(rec, cache, res_rk4):
     diff = float(np.max(np.abs(a.eta[:n] - b.eta[:n])))
     rec.add("check", "cube", "cvodes_vs_rk4", "max |eta_cvodes - eta_rk4| over the run", "m or rad", [diff], n=n)
     say(f"  check: CVODES vs RK4 trajectories of the tuned config: max |d eta| = {diff:.1e}")
-    _record_counts(rec, "cube", cfg, cache, "over the 65 s run (tuned config)")
+    rec.meta["solver"]["cube_cvodes"] = res.results.integrator_log
     say(f"  tuned config with CVODES: {statistics.median(walls):.3f} s (simulate {statistics.median(sims):.3f} s)")
