@@ -36,7 +36,8 @@ def _affine():
 
 
 def _run(program, *args):
-    return subprocess.run([str(program.path), *map(str, args)], capture_output=True, text=True, check=True).stdout.split()
+    command = [str(program.path), *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, check=True).stdout.split()
 
 
 @pytest.mark.parametrize("shared", [False, True])
