@@ -21,15 +21,6 @@ FUNCTION_LINES = 80
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
     "regiontrack/compiled/library.py:compile_functions",    # issue10c
-    "benchmarks/speed.py",                                  # issue10d
-    "benchmarks/speed.py:per_step",                         # issue10d
-    "benchmarks/speed.py:end_to_end_section",               # issue10d
-    "benchmarks/speed.py:region_scaling",                   # issue10d
-    "benchmarks/speed.py:write_report",                     # issue10d
-    "benchmarks/speed.py:target_explanations",              # issue10d
-    "benchmarks/speed.py:figures",                          # issue10d
-    "benchmarks/parametric.py:main",                        # issue10d
-    "benchmarks/derivatives.py",                            # issue10d
     "regiontrack/sweep/engine.py",                          # issue13
     "regiontrack/sweep/runner.py:run_sweep",                # issue13
     "regiontrack/study/energy.py",                          # issue13
