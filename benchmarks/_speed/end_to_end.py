@@ -155,12 +155,17 @@ def _fresh_processes(settings, rec, cache):
 
 
 def _paper_gains_rk4(rec, cache):
-    """The paper gains with RK4 at 1 kHz: diverges (why the paper config uses a stiff integrator)."""
+    """The paper gains with RK4 at 1 kHz: diverges (why the paper config uses a stiff integrator).
+
+    Through the Simulator, not run_experiment: run_experiment runs an RK4 config that is certain to
+    diverge with ``auto`` instead (regiontrack.dop853.choose_integrator), which is not this workload."""
     cfg = load_cfg("paper_cube")
     cfg["name"] = "paper_cube_rk4"
     cfg["simulation"].update(integrator="rk4", step=1e-3)
-    wall, res = run_once(cfg, cache)
-    message = f"{res.results.status}: {res.results.message}"
+    start = time.perf_counter()
+    results = Simulator(rt.build(cfg), cache_dir=cache, progress=False).run()
+    wall = time.perf_counter() - start
+    message = f"{results.status}: {results.message}"
     rec.meta["notes"]["paper_rk4"] = message
     rec.add("end_to_end", "paper_cube", "rk4_attempt", "paper gains with RK4 at 1 kHz (run until it stops)", "s",
             [wall], note=message[:160])
