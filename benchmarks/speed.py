@@ -8,10 +8,11 @@ Usage::
     .venv/bin/python benchmarks/speed.py --report-only   # re-render from the saved data
 
 Measures, writes the data (``benchmarks/results/speed.csv``: one row per measurement, median,
-min and max over repeats; ``speed.json``: settings, machine, notes, sizes), then renders
-``speed.md`` (``templates/speed.md.j2``), the README's speed block (``templates/speed_readme.md.j2``,
-a full run only) and PNG figures from those two files only (``--quick``: ``speed_quick.*``, and
-the README is left alone).  Everything runs in one process (plus the child processes that
+min and max over repeats; ``speed.json``: settings, machine, notes, sizes, the integrators'
+statistics), then renders ``speed.md`` (``templates/speed.md.j2``), the README's speed block
+(``templates/speed_readme.md.j2``) and PNG figures from those two files only.  ``--quick``
+writes ``speed_quick.*`` and leaves the README alone (its block goes to
+``speed_quick_readme.md``).  Everything runs in one process (plus the child processes that
 a fresh-process run, the peak-RSS measurement and the pure C loop need); every
 number is the median over repeats.  Compiled libraries are cached under
 ``benchmarks/results/.cache`` (``--cache-dir``); cold compiles always use a fresh
@@ -106,17 +107,19 @@ def save(rec: Recorder, settings: Settings, out_dir: Path, stem: str, started: f
 
 
 def write_outputs(out_dir: Path, stem: str, readme: bool) -> None:
-    """speed.md, the figures and (``readme``) the README's speed block, from the saved data only."""
+    """speed.md, the figures and the README's speed block (``readme``: into README.md, else into
+    ``<stem>_readme.md``), from the saved data only."""
     from _speed.figures import figures
 
     data = report.load(out_dir, stem)
     (out_dir / f"{stem}.md").write_text(report.render_report(data, stem))
     figures(data, out_dir, stem[len("speed"):])
     block = report.render_readme(data, stem)
-    (out_dir / f"{stem}_readme.md").write_text(block)
     if readme:
         replace_block("speed", block)
-    say(f"wrote {out_dir}/{stem}.md, {stem}_readme.md and 3 figures from {stem}.csv and {stem}.json")
+    else:                                   # a quick run (or another --out): the block beside the report
+        (out_dir / f"{stem}_readme.md").write_text(block)
+    say(f"wrote {out_dir}/{stem}.md and 3 figures from {stem}.csv and {stem}.json")
 
 
 def main(argv=None):
