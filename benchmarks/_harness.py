@@ -148,6 +148,13 @@ def read_json(path: Path) -> Any:
 
 
 # ----------------------------------------------------------------------------- reports
+def _format_spec(value: Any, spec: str = "") -> str:
+    """``format(value, spec)``; a missing value is the template's UndefinedError, not a TypeError."""
+    if isinstance(value, jinja2.Undefined):
+        value._fail_with_undefined_error()
+    return format(value, spec)
+
+
 def render(template: str, data: dict[str, Any], filters: dict[str, Callable] | None = None) -> str:
     """Render ``templates/<template>`` with ``data`` (StrictUndefined: a missing name is an error).
 
@@ -155,7 +162,7 @@ def render(template: str, data: dict[str, Any], filters: dict[str, Callable] | N
     """
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
-    env.filters.update(sci=sci, fs=format, **(filters or {}))
+    env.filters.update(sci=sci, fs=_format_spec, **(filters or {}))
     env.globals.update(markdown_table=markdown_table)
     return env.get_template(template).render(**data)
 

@@ -83,8 +83,10 @@ def prepare(n: int, neighbours, cache: str) -> dict:
 
 def time_round_robin(entries: list[dict], repeats: int) -> None:
     """Per-step cost of every entry, timed in turns (so that load changes hit all alike)."""
-    samples = round_robin({i: (lambda e=e: timed_s(lambda: e["call"](e["xt0"], 1e-3), 1, warmup=0))
-                           for i, e in enumerate(entries)}, repeats, warmup=False)
+    def one_call(e):                      # seconds of one call (1000 steps), no warm-up
+        return lambda: timed_s(lambda: e["call"](e["xt0"], 1e-3), 1, warmup=0)
+
+    samples = round_robin({i: one_call(e) for i, e in enumerate(entries)}, repeats, warmup=False)
     for i, e in enumerate(entries):
         times = samples[i]
         per_step = statistics.median(times) / STEPS

@@ -1,7 +1,7 @@
 """Benchmark reports are rendered from their saved data: the committed report of every benchmark
 script with a template (derivatives, speed and the README's speed block, parametric, fleet,
-bluerov2) is exactly what its template makes of the committed CSV and JSON, and the shared harness
-is strict."""
+bluerov2) is exactly what its template makes of the committed CSV and JSON (results_io.py, which
+has no committed data, against known numbers), and the shared harness is strict."""
 
 from __future__ import annotations
 
@@ -78,6 +78,20 @@ def test_committed_parametric_fleet_and_bluerov2_reports_are_rendered_from_their
     rows, data = fleet.load_data("fleet")
     assert (RESULTS / "fleet.md").read_text() == fleet.render_report(rows, data)
     assert (RESULTS / "bluerov2.md").read_text() == bluerov2.render_report(harness.read_json(RESULTS / "bluerov2.json"))
+
+
+def test_results_io_report_is_filled_from_its_data():
+    """results_io.py has no committed data: its template against numbers whose derived cells are known."""
+    data = {"config": "cube.yaml", "samples": 6501, "reps": 5, "simulate_s": 0.05, "save_plain_s": 0.01,
+            "save_compressed_s": 0.15, "compressed_over_plain": 15.0, "size_plain_b": 2_000_000,
+            "size_compressed_b": 1_600_000, "load_plain_s": 0.002, "load_compressed_s": 0.004, "figures_s": 3.0,
+            "figure_files": 13, "animation_s": 6.0, "animation_duration_s": 10.0, "animation_frames": 101,
+            "animation_size_b": 1_280_000}
+    text = harness.render("results_io.md.j2", {"d": data})
+    assert "| save results.npz, compressed (--compress) | 0.150 | 1.60 MB (20 % smaller) |" in text
+    assert "side by side: 15.0x" in text and "(101 frames), GIF | 6.000 | 1.28 MB |" in text
+    with pytest.raises(jinja2.UndefinedError):
+        harness.render("results_io.md.j2", {"d": {k: v for k, v in data.items() if k != "figures_s"}})
 
 
 def test_harness_templates_are_strict(tmp_path, monkeypatch):

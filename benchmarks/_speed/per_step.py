@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import casadi as ca
 import numpy as np
 from _harness import round_robin, timed_s
@@ -123,12 +121,8 @@ def _pure_c_loops(rec, name, nx, step, chunk_fn, cache):
 
 
 def per_step_us(fn, n):
-    """A workload: ``fn()`` once, as microseconds per step of its ``n`` steps."""
-    def run():
-        begin = time.perf_counter()
-        fn()
-        return [(time.perf_counter() - begin) / n * 1e6]
-    return run
+    """A workload: ``fn()`` once (no warm-up), as microseconds per step of its ``n`` steps."""
+    return lambda: [t / n * 1e6 for t in timed_s(fn, 1, warmup=0)]
 
 
 def _numpy_workloads(c):

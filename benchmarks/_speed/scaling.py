@@ -13,7 +13,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
-from _harness import round_robin
+from _harness import round_robin, timed_s
 from _numpy_closed_loop import NumpyClosedLoop, compare_with_casadi
 from _numpy_closed_loop import rk4_step as numpy_rk4_step
 
@@ -201,11 +201,8 @@ def _rollout_steps(funcs, xt0, h, n):
 
 
 def _wall(fn, *args):
-    def run():
-        begin = time.perf_counter()
-        fn(*args)
-        return [time.perf_counter() - begin]
-    return run
+    """A workload: seconds of one call ``fn(*args)`` (no warm-up)."""
+    return lambda: timed_s(lambda: fn(*args), 1, warmup=0)
 
 
 def _steps_tasks(settings, cache, system, lib, h):
