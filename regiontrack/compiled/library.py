@@ -102,8 +102,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     Parameters
     ----------
     functions : sequence of casadi.Function, or one casadi.Function
-        Functions to compile (the hot ones, with ``flags``); their names must
-        be distinct.
+        Functions to compile (the hot ones, with ``flags``); their names must be distinct.
     name : str
         Library name (a C identifier).
     cache_dir : path-like, optional
@@ -115,14 +114,13 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     codegen_options : mapping, optional
         Options for :class:`casadi.CodeGenerator`.
     cold_functions : sequence of casadi.Function, optional
-        Functions that run rarely (e.g. the outputs evaluated once per
-        sample): generated into a second file ``<name>_cold.c`` compiled with
-        ``cold_flags``, in parallel with the first.
+        Functions that run rarely (e.g. the outputs evaluated once per sample): generated into a
+        second file ``<name>_cold.c`` compiled with ``cold_flags``, in parallel with the first.
     cold_flags : sequence of str, default ("-O1",)
         Compiler flags of the cold file.
     c_sources : mapping of file name to text, optional
-        Hand-written C files (and the headers they include) built into the
-        same library with ``flags``; they may call the generated functions.
+        Hand-written C files (and the headers they include) built into the same library with
+        ``flags``; they may call the generated functions.
 
     Returns
     -------
@@ -136,90 +134,116 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     RuntimeError
         If no compiler is found, or a freshly built library will not load.
     ValueError
-        For invalid names, or a library CasADi cannot call (e.g. built with
-        ``casadi_real='float'``).
+        For invalid names, or a library CasADi cannot call (``casadi_real='float'``).
 
     Notes
     -----
-    A corrupt cache entry (missing or mismatched checksum, or a library the
-    loader rejects) is rebuilt with a warning.  Two processes building the same
-    entry at once both succeed; each loads a complete library.  Without
-    ``cold_functions`` and ``c_sources`` the library is one file compiled in
-    one command, exactly as before they existed.
+    A corrupt cache entry (missing or mismatched checksum, or a library the loader rejects) is
+    rebuilt with a warning; two processes building the same entry at once both succeed.
     """
-    function_list = _as_function_list(functions)
-    cold_list = _as_function_list(cold_functions) if len(cold_functions) else []
-    function_names = [function.name() for function in function_list + cold_list]
-    _as_function_list(function_list + cold_list)       # names distinct across both files
-    flags = [str(flag) for flag in flags]
-    cold_flags = [str(flag) for flag in cold_flags]
-    c_sources = dict(c_sources or {})
-    cold_name = f"{name}_cold"
-
-    start = time.perf_counter()
-    source = generate_source(function_list, name,
-                             options=dict(codegen_options or {}))
-    cold_source = (generate_source(cold_list, cold_name, options=dict(codegen_options or {}))
-                   if cold_list else None)
-    generate_seconds = time.perf_counter() - start
-
+    sources = LibrarySources.generate(functions, name, codegen_options, cold_functions, flags, cold_flags,
+                                      c_sources)
     compiler_command = find_compiler(compiler)
-    extra: dict[str, Any] = {}
-    if cold_source is not None:
-        extra.update(cold_source=cold_source, cold_flags=cold_flags)
-    if c_sources:
-        extra["c_sources"] = c_sources
-    key = cache_key(source, compiler_command, compiler_version(compiler_command),
-                    flags, extra)
+    key = cache_key(sources.source, compiler_command, compiler_version(compiler_command), sources.flags,
+                    sources.key_extra())
+    entry_dir = _entry_dir(cache_dir, name, key)
+    start = time.perf_counter()
+    cached = look_up_cached_library(entry_dir, name, sources.function_names, sources.prefixes)
+    if cached.functions is not None and cached.library_path is not None:
+        _touch(entry_dir)   # last use, for `regiontrack cache prune --older-than`
+        return CompiledLibrary(name=name, path=cached.library_path, source_path=entry_dir / f"{name}.c",
+                               functions=cached.functions, cache_hit=True, generate_seconds=sources.seconds,
+                               compile_seconds=0.0, load_seconds=time.perf_counter() - start, key=key)
+    start = time.perf_counter()
+    library_path, unit_seconds = _build(entry_dir, compiler_command, sources)
+    compile_seconds = time.perf_counter() - start
+    if cached.library_path is not None and cached.library_path != library_path:
+        _remove_quietly(cached.library_path)          # the corrupt library the rebuild replaces
+    remove_orphans(entry_dir, name)
+    start = time.perf_counter()
+    loaded = load_functions(library_path, sources.prefixes, sources.function_names)
+    load_seconds = time.perf_counter() - start
+    logger.debug("compiled %s in %.3f s (generate %.3f s, load %.3f s)",
+                 library_path, compile_seconds, sources.seconds, load_seconds)
+    return CompiledLibrary(name=name, path=library_path, source_path=entry_dir / f"{name}.c", functions=loaded,
+                           cache_hit=False, generate_seconds=sources.seconds, compile_seconds=compile_seconds,
+                           load_seconds=load_seconds, key=key, unit_seconds=unit_seconds)
+
+
+@dataclass
+class LibrarySources:
+    """The C of one library, generated from its functions: the hot file, the cold file (or None)
+    and hand-written files, each with its flags; what the cache key is made of."""
+
+    name: str
+    function_names: list[str]
+    source: str
+    flags: list[str]
+    cold_source: str | None
+    cold_flags: list[str]
+    c_sources: dict[str, str]
+    seconds: float                  # generating the C (needed on a cache hit too: it is the key)
+
+    @classmethod
+    def generate(cls, functions, name: str, codegen_options: Mapping | None, cold_functions: Sequence,
+                 flags: Sequence[str], cold_flags: Sequence[str], c_sources: Mapping[str, str] | None):
+        """Check the names and generate the C (see :func:`compile_functions` for the arguments)."""
+        function_list = _as_function_list(functions)
+        cold_list = _as_function_list(cold_functions) if len(cold_functions) else []
+        _as_function_list(function_list + cold_list)       # names distinct across both files
+        start = time.perf_counter()
+        source = generate_source(function_list, name, options=dict(codegen_options or {}))
+        cold_source = (generate_source(cold_list, f"{name}_cold", options=dict(codegen_options or {}))
+                       if cold_list else None)
+        return cls(name, [function.name() for function in function_list + cold_list], source,
+                   [str(flag) for flag in flags], cold_source, [str(flag) for flag in cold_flags],
+                   dict(c_sources or {}), time.perf_counter() - start)
+
+    @property
+    def prefixes(self) -> list[str]:
+        """The symbol prefix of each generated file."""
+        return [self.name] + ([f"{self.name}_cold"] if self.cold_source is not None else [])
+
+    def key_extra(self) -> dict[str, Any]:
+        """The key's ingredients besides the hot file and its flags (none for a one-file library)."""
+        extra: dict[str, Any] = {}
+        if self.cold_source is not None:
+            extra.update(cold_source=self.cold_source, cold_flags=self.cold_flags)
+        if self.c_sources:
+            extra["c_sources"] = self.c_sources
+        return extra
+
+
+def _entry_dir(cache_dir: str | os.PathLike | None, name: str, key: str) -> pathlib.Path:
+    """The cache entry of a library (created if missing): ``<cache root>/<name>-<key[:16]>``."""
     root = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
     entry_dir = root.expanduser().resolve() / f"{name}-{key[:16]}"
     entry_dir.mkdir(parents=True, exist_ok=True)
-    source_path = entry_dir / f"{name}.c"
-    prefixes = [name] + ([cold_name] if cold_source is not None else [])
+    return entry_dir
 
-    start = time.perf_counter()
-    cached = look_up_cached_library(entry_dir, name, function_names, prefixes)
-    if cached.functions is not None and cached.library_path is not None:
-        _touch(entry_dir)   # last use, for `regiontrack cache prune --older-than`
-        return CompiledLibrary(
-            name=name, path=cached.library_path, source_path=source_path,
-            functions=cached.functions, cache_hit=True,
-            generate_seconds=generate_seconds, compile_seconds=0.0,
-            load_seconds=time.perf_counter() - start, key=key)
-    corrupt_library = cached.library_path
 
-    start = time.perf_counter()
-    write_text_atomically(source_path, source)
-    library_path = _fresh_library_path(entry_dir, name)
+def _build(entry_dir: pathlib.Path, compiler_command: list[str],
+           sources: LibrarySources) -> tuple[pathlib.Path, dict[str, float]]:
+    """Write the sources into a cache entry, compile them into a library nobody has loaded yet and
+    record its checksum; returns the library and the compiler's CPU time per C file (several files)."""
+    source_path = entry_dir / f"{sources.name}.c"
+    write_text_atomically(source_path, sources.source)
+    library_path = _fresh_library_path(entry_dir, sources.name)
     unit_seconds: dict[str, float] = {}
-    if cold_source is None and not c_sources:
-        compile_shared_library(compiler_command, flags, source_path, library_path)
+    if sources.cold_source is None and not sources.c_sources:
+        compile_shared_library(compiler_command, sources.flags, source_path, library_path)
     else:
-        units = [(source_path, flags)]
-        if cold_source is not None:
-            cold_path = entry_dir / f"{cold_name}.c"
-            write_text_atomically(cold_path, cold_source)
-            units.append((cold_path, cold_flags))
-        for file_name, text in c_sources.items():
+        units = [(source_path, sources.flags)]
+        if sources.cold_source is not None:
+            cold_path = entry_dir / f"{sources.name}_cold.c"
+            write_text_atomically(cold_path, sources.cold_source)
+            units.append((cold_path, sources.cold_flags))
+        for file_name, text in sources.c_sources.items():
             if os.path.basename(file_name) != file_name:
                 raise ValueError(f"c_sources: {file_name!r} must be a plain file name")
             write_text_atomically(entry_dir / file_name, text)
             if file_name.endswith(".c"):
-                units.append((entry_dir / file_name, flags))
+                units.append((entry_dir / file_name, sources.flags))
         unit_seconds = compile_and_link(compiler_command, units, library_path)
-    write_checksum_record(_checksum_path(entry_dir, name), library_path)
-    compile_seconds = time.perf_counter() - start
-    if corrupt_library is not None and corrupt_library != library_path:
-        _remove_quietly(corrupt_library)
-    remove_orphans(entry_dir, name)
-
-    start = time.perf_counter()
-    loaded = load_functions(library_path, prefixes, function_names)
-    load_seconds = time.perf_counter() - start
-    logger.debug("compiled %s in %.3f s (generate %.3f s, load %.3f s)",
-                 library_path, compile_seconds, generate_seconds, load_seconds)
-    return CompiledLibrary(
-        name=name, path=library_path, source_path=source_path, functions=loaded,
-        cache_hit=False, generate_seconds=generate_seconds,
-        compile_seconds=compile_seconds, load_seconds=load_seconds, key=key,
-        unit_seconds=unit_seconds)
+    write_checksum_record(_checksum_path(entry_dir, sources.name), library_path)
+    return library_path, unit_seconds
