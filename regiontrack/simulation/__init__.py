@@ -16,7 +16,7 @@ from .checks import _advice as _advice  # private: regiontrack.sweep imports it 
 from .cvodes import CvodesChunks
 from .functions import cvodes_rhs, output_function, rk4_step, rk4_update, rollout_function, step_watch
 from .protocol import SimulatedSystem
-from .runtime import STOP_SIGNALS, ZeroCopyCall
+from .runtime import STOP_SIGNALS, ZeroCopyCall, progress_enabled
 from .runtime import _progress_enabled as _progress_enabled  # private: as _advice
 from .simulator import BUILD_FLAGS, Simulator, simulate
 
@@ -41,4 +41,5 @@ __all__ = [
     "Divergence",
     "SimulatedSystem",
     "integrator_advice",
+    "progress_enabled",
 ]

@@ -11,11 +11,15 @@ import threading
 import casadi as ca
 import numpy as np
 
-__all__ = ["STOP_SIGNALS", "ZeroCopyCall"]
+__all__ = ["STOP_SIGNALS", "ZeroCopyCall", "progress_enabled"]
 
 
-def _progress_enabled() -> bool:
+def progress_enabled() -> bool:
+    """Whether a progress bar is shown by default: on a terminal, outside CI."""
     return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+_progress_enabled = progress_enabled   # the name regiontrack.sweep imports (until it uses progress_enabled)
 
 
 class ZeroCopyCall:

@@ -26,7 +26,7 @@ from .checks import (
 from .cvodes import CvodesChunks
 from .functions import cvodes_rhs, output_function, rk4_step, rollout_function, step_watch
 from .protocol import SimulatedSystem
-from .runtime import ZeroCopyCall, _InterruptAtChunkEnd, _make_bar, _progress_enabled
+from .runtime import ZeroCopyCall, _InterruptAtChunkEnd, _make_bar, progress_enabled
 
 __all__ = ["BUILD_FLAGS", "Simulator", "simulate"]
 
@@ -66,7 +66,7 @@ class Simulator:
         self.stepper_options = dict(stepper_options or {})
         self.sim = system.config.simulation
         self.cache_dir = cache_dir
-        self.progress = _progress_enabled() if progress is None else progress
+        self.progress = progress_enabled() if progress is None else progress
         if self.sim.integrator == "rk4":
             self.steps_per_sample = int(round(self.sim.output_step / self.sim.step))
         else:
