@@ -20,7 +20,6 @@ FUNCTION_LINES = 80
 #: "path" (a module over MODULE_LINES) or "path:Qualified.name" (a function over FUNCTION_LINES),
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
-    "regiontrack/compiled/library.py:compile_functions",    # issue10c
     "regiontrack/sweep/engine.py",                          # issue13
     "regiontrack/sweep/runner.py:run_sweep",                # issue13
     "regiontrack/study/energy.py",                          # issue13
