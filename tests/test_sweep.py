@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from conftest import CONFIGS
 
 import regiontrack as rt
 from regiontrack.cli import main
@@ -19,8 +20,6 @@ from regiontrack.metrics import compute_metrics
 from regiontrack.simulation import Simulator
 from regiontrack.sweep import load_sweep_file, run_config
 from regiontrack.sweep.engine import flatten_metrics
-
-from conftest import CONFIGS
 
 LOW = [4.0, -3.0, 2.0, -0.3, -0.3, -0.3]
 HIGH = [6.0, -1.0, 4.0, 0.3, 0.3, 0.3]
@@ -90,12 +89,12 @@ def test_rows_identical_across_executors_and_equal_to_a_run_alone(tmp_path, cach
 
 
 def test_interrupt_keeps_rows_and_resume_runs_only_what_is_missing(tmp_path, cache_dir, monkeypatch):
-    from regiontrack.sweep import runner
+    from regiontrack.sweep import engine
 
     path = _sweep(tmp_path, runs=7)
     full = rt.run_sweep(path, tmp_path / "full", workers=1, batch=2, summary=False, cache_dir=cache_dir)
     calls = []
-    real = runner.run_batch
+    real = engine.run_batch
 
     def interrupted_after_two(task, data=None):
         if len(calls) == 2:
@@ -103,7 +102,7 @@ def test_interrupt_keeps_rows_and_resume_runs_only_what_is_missing(tmp_path, cac
         calls.append([r[0] for r in task["runs"]])
         return real(task, data)
 
-    monkeypatch.setattr(runner, "run_batch", interrupted_after_two)
+    monkeypatch.setattr(engine, "run_batch", interrupted_after_two)
     out = tmp_path / "out"
     first = rt.run_sweep(path, out, workers=1, batch=2, summary=False, cache_dir=cache_dir)
     assert first.status == "interrupted"
@@ -112,7 +111,7 @@ def test_interrupt_keeps_rows_and_resume_runs_only_what_is_missing(tmp_path, cac
         rt.run_sweep(path, out, workers=1, batch=2, summary=False, cache_dir=cache_dir)
 
     calls.clear()
-    monkeypatch.setattr(runner, "run_batch", lambda task, data=None: calls.append(
+    monkeypatch.setattr(engine, "run_batch", lambda task, data=None: calls.append(
         [r[0] for r in task["runs"]]) or real(task, data))
     second = rt.run_sweep(path, out, workers=1, batch=2, resume=True, cache_dir=cache_dir)
     assert sorted(i for c in calls for i in c) == [4, 5, 6]
@@ -140,8 +139,9 @@ def test_killing_a_localcluster_worker_loses_and_duplicates_no_row(tmp_path, cac
     killed = {}
     import dask
 
-    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    fork = dask.config.set({"distributed.worker.multiprocessing-method": "fork"})
+    with fork, LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         pids = client.run(os.getpid)
 
         def kill_when_rows_appear():
@@ -293,3 +293,45 @@ def test_a_study_clears_only_its_own_sweep_folder(tmp_path):
         with pytest.raises(rt.ConfigError, match="is not the folder of sweep 'energy_cube'"):
             clear_sweep_folder(folder, "energy_cube")
     assert (other / "sweep.json").is_file() and (plain / "notes.txt").read_text() == "keep"
+
+
+def test_the_batch_screen_flags_every_chunk_the_simulator_rejects():
+    # regiontrack.sweep.batch.suspects screens a batch's chunks together; only flagged runs go through
+    # the Simulator's own checks, so it must flag every chunk those checks reject (and no clean one)
+    from regiontrack.sweep.batch import RunChecks, suspects
+
+    system = rt.build(rt.load_config(CONFIGS / "cube.yaml"))
+    sim = Simulator(system, progress=False)
+    sanity, k, nx = sim.sim.sanity, sim.samples_per_chunk, system.nx
+    rng = np.random.default_rng(5)
+    times = 3.0 + 0.01 * np.arange(1, k + 1)
+    eta_o = np.array(sim._reference(times).full()).T
+    faults = ["none", "nan", "speed", "theta_hat", "far", "pitch", "crossing", "watch"] * 6
+    chunks = np.empty((len(faults), k, nx + 1))
+    watches = np.zeros((len(faults), k, nx + 2))
+    for j, fault in enumerate(faults):
+        x = system.x0 + rng.normal(0, 0.05, nx)
+        x[:3] = eta_o[0, :3] + rng.normal(0, 0.5, 3)
+        chunks[j] = np.c_[np.tile(x, (k, 1)) + rng.normal(0, 1e-3, (k, nx)), times]
+        row = int(rng.integers(k))
+        if fault == "nan":
+            chunks[j, row, int(rng.integers(nx))] = np.nan
+        elif fault == "speed":
+            chunks[j, row, 6 + int(rng.integers(6))] = 1.01 * sanity.max_speed
+        elif fault == "theta_hat":
+            chunks[j, row, 12 + int(rng.integers(nx - 12))] = -1.01 * sanity.max_parameter
+        elif fault == "far":
+            chunks[j, row:, 0] = eta_o[row:, 0] + 1.01 * sanity.max_position_error
+        elif fault == "pitch":
+            chunks[j, row, 4] = np.pi / 2 - 1e-4
+        elif fault == "crossing":
+            chunks[j, row:, 4] = np.pi / 2 + 0.1
+        elif fault == "watch":
+            watches[j, row, :2] = [times[row], 3]
+    previous_pitch = chunks[:, 0, 4].copy()
+    flagged = suspects(system, sanity, chunks, previous_pitch, eta_o, watches)
+    checks = RunChecks(sim)
+    rejected = np.array([checks.chunk(chunks[j], previous_pitch[j], watches[j], np.zeros(0)) is not None
+                         for j in range(len(faults))])
+    assert rejected.tolist() == [f != "none" for f in faults]
+    np.testing.assert_array_equal(flagged, rejected)

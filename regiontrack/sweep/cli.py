@@ -20,10 +20,11 @@ def add_parser(sub) -> None:
     p.add_argument("--dask", metavar="local|tcp://HOST:PORT",
                    help="run on a Dask LocalCluster of --workers processes, or on the scheduler at this address")
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
-    p.add_argument("--batch", type=int, help="runs per unit of work and per call into C (default: about 8 "
+    p.add_argument("--batch", type=int, help="runs per unit of work and per call into C (default: about 4 "
                                              "batches per worker, at most 32)")
-    p.add_argument("--map", default="serial", choices=("serial", "thread", "openmp"),
-                   help="how a batch's runs are evaluated inside C (default serial; see benchmarks/sweep.py)")
+    p.add_argument("--map", default="auto", choices=("auto", "serial", "thread", "openmp"),
+                   help="how a batch's runs are evaluated inside C (default auto: openmp when each worker has "
+                        "two cores or more to itself, else serial; see benchmarks/sweep.py)")
     p.add_argument("--save-trajectories", action="store_true",
                    help="also write each run's trajectory to --out/trajectories (every --decimate-th sample)")
     p.add_argument("--decimate", type=int, default=10, help="keep every N-th sample of saved trajectories")

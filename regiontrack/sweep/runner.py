@@ -1,6 +1,7 @@
 """``rt.run_sweep``: expand, group, compile once per group, run batches on an executor, keep rows.
 
-Executors (the unit of work is a batch of runs of one group, :func:`engine.run_batch`):
+Executors (the unit of work is a batch of runs of one group, :func:`engine.run_batch`;
+:mod:`regiontrack.sweep.executors`):
 
 - ``serial``: in this process (``workers=1``);
 - a process pool over the cores (``workers=N``, the default: ``os.cpu_count()``);
@@ -16,7 +17,9 @@ resumes with ``resume=True`` (``--resume``).
 
 Client memory: the client holds the run list (overrides only), the rows of at most
 ``flush_rows`` runs before they go to Parquet, and the ids of finished runs; trajectories
-never leave the workers.
+never leave the workers.  The client's own work per run is receiving a row and buffering it
+(metrics, reducers and trajectories are computed on the workers), so on a machine with as
+many workers as cores it competes for almost no CPU.
 """
 
 from __future__ import annotations
@@ -26,18 +29,17 @@ import os
 import resource
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
-from .engine import MAP_MODES, compile_group, group_runs, run_batch
+from .engine import MAP_MODES, compile_group, group_runs
+from .executors import Dask, Pool, make_executor
 from .spec import Sweep, load_sweep_file
 from .store import ResultStore
 
-__all__ = ["run_sweep", "SweepOutput", "default_batch"]
+__all__ = ["run_sweep", "SweepOutput", "default_batch", "auto_map_mode", "usable_cores"]
 
 #: how often one batch is submitted before its runs are reported as lost
 MAX_ATTEMPTS = 4
@@ -51,175 +53,31 @@ class SweepOutput:
     status: str = "completed"         # completed | interrupted | incomplete (some batches lost)
 
 
+def usable_cores() -> int:
+    """Cores this process may run on (its affinity mask; os.cpu_count() elsewhere)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def default_batch(n_runs: int, workers: int) -> int:
-    """Runs per batch: about 8 batches per worker (load balance), at most 32 (worker memory)."""
-    return max(1, min(32, math.ceil(n_runs / (8 * max(workers, 1)))))
+    """Runs per batch: about 4 batches per worker (load balance, and a batch that fails costs
+    little), at most 32 (worker memory: about 2.5 MiB per run of 65 s at 10 ms samples, and past
+    ~25 columns a wider call into C gains nothing; see benchmarks/results/sweep.md)."""
+    return max(1, min(32, math.ceil(n_runs / (4 * max(workers, 1)))))
 
 
-# ----------------------------------------------------------------------------- executors
-class _Serial:
-    """Runs batches in this process, one at a time, when their results are asked for."""
-
-    name = "serial"
-    workers = 1
-
-    def submit(self, task, data=None):
-        future = Future()
-        future.task = (task, data)
-        return future
-
-    def as_completed(self, futures):
-        futures = list(futures)
-        futures.reverse()
-        while futures:                 # a finished future is dropped here once yielded (client memory)
-            future = futures.pop()
-            task, data = future.task
-            del future.task
-            try:
-                future.set_result(run_batch(task, data))
-            except Exception as exc:   # KeyboardInterrupt is not caught: it stops the sweep
-                future.set_exception(exc)
-            yield future
-
-    def scatter(self, data):
-        return None                    # same process: the library is read from the cache folder
-
-    def lost(self, exc) -> bool:
-        return False
-
-    def restart(self):
-        pass
-
-    def close(self, wait: bool = True):
-        pass
+def auto_map_mode(workers: int, cores: int | None = None) -> str:
+    """``openmp`` when every worker has two cores or more to itself (one worker on a multi-core
+    machine), else ``serial``: with a worker per core, threads inside a batch only compete with
+    the other workers (``thread`` never beat ``serial``; benchmarks/sweep.py measures all three)."""
+    cores = usable_cores() if cores is None else cores
+    return "openmp" if cores >= 2 * max(workers, 1) else "serial"
 
 
-def _ignore_sigint():
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)   # the client handles Ctrl-C and stops the pool
-
-
-def start_method() -> str:
-    """How worker processes start: ``fork`` where the client has one thread (Linux), else ``forkserver``.
-
-    Measured on the shared 2-core machine: a pool of 2 ready to run batches in 0.06 s with fork,
-    2.9 s with forkserver (regiontrack preloaded), 6.2 s with spawn (each worker imports CasADi);
-    a LocalCluster of 2 in 0.7 s with fork against 12 s with spawn.  Forking a process that runs
-    other threads can deadlock, so fork is used only when the client is single-threaded.
-    """
-    import multiprocessing
-    import threading
-
-    methods = multiprocessing.get_all_start_methods()
-    if "fork" in methods and sys.platform.startswith("linux") and threading.active_count() == 1:
-        return "fork"
-    return "forkserver" if "forkserver" in methods else "spawn"
-
-
-class _Pool(_Serial):
-    """A process pool (forked, or started by a forkserver that has regiontrack imported)."""
-
-    name = "process pool"
-
-    def __init__(self, workers: int):
-        self.workers = workers
-        self.method = start_method()
-        self.pool = self._start()
-
-    def _start(self):
-        import multiprocessing
-
-        context = multiprocessing.get_context(self.method)
-        if self.method == "forkserver":
-            context.set_forkserver_preload(["regiontrack.sweep.engine"])
-        pool = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_sigint)
-        list(pool.map(int, range(self.workers)))   # start the workers now, before the progress bar's thread
-        return pool
-
-    def submit(self, task, data=None):
-        return self.pool.submit(run_batch, task, None)
-
-    def as_completed(self, futures):
-        pending = set(futures)
-        futures.clear()                # no reference to a finished future (and its rows) stays here
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            yield from done
-
-    def lost(self, exc) -> bool:
-        return isinstance(exc, BrokenProcessPool)
-
-    def restart(self):
-        self.pool.shutdown(wait=False, cancel_futures=True)
-        self.pool = self._start()
-
-    def close(self, wait: bool = True):
-        self.pool.shutdown(wait=wait, cancel_futures=True)   # after Ctrl-C: do not wait for batches in flight
-
-
-class _Dask(_Serial):
-    """A Dask cluster: a LocalCluster started here, a scheduler address, or a Client."""
-
-    def __init__(self, target, workers: int):
-        import logging
-
-        from distributed import Client, LocalCluster
-
-        self.cluster = None
-        self.own_client = True
-        if target == "local":
-            import dask
-
-            # the nannies run in this process's event-loop thread, so fork is the only fast start here;
-            # dask supports it (measured: 0.7 s against 12 s for spawn, see start_method)
-            method = "fork" if sys.platform.startswith("linux") else "spawn"
-            with dask.config.set({"distributed.worker.multiprocessing-method": method}):
-                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
-            self.name = f"dask LocalCluster ({workers} workers)"
-        elif isinstance(target, str):
-            self.client = Client(target, timeout=30)
-            self.name = f"dask scheduler {target}"
-        else:
-            self.client, self.own_client = target, False
-            self.name = "dask client"
-        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or workers)
-
-    def submit(self, task, data=None):
-        return self.client.submit(run_batch, task, data, pure=False)
-
-    def scatter(self, data):
-        return self.client.scatter(data, broadcast=True, hash=False)
-
-    def as_completed(self, futures):
-        from distributed import as_completed
-
-        yield from as_completed(futures)
-
-    def lost(self, exc) -> bool:
-        from distributed.scheduler import KilledWorker
-
-        return isinstance(exc, (KilledWorker, OSError)) or type(exc).__name__ in ("CommClosedError",
-                                                                                  "FutureCancelledError")
-
-    def close(self, wait: bool = True):
-        if self.own_client:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-
-
-def _executor(workers: int, dask):
-    if dask is not None and dask is not False:
-        return _Dask(dask, workers)
-    return _Serial() if workers <= 1 else _Pool(workers)
-
-
-# ----------------------------------------------------------------------------- the sweep
 def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: bool = False,
-              batch: int | None = None, map_mode: str = "serial", save_trajectories: bool = False,
+              batch: int | None = None, map_mode: str = "auto", save_trajectories: bool = False,
               decimate: int = 10, cache_dir=None, progress: bool | None = None, summary: bool = True,
               flush_rows: int = 500) -> SweepOutput:
     """Run a sweep and write its rows, ``runs.csv``, ``summary.md`` and figures to ``out_dir``.
@@ -229,15 +87,15 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
     sweep : path, dict or :class:`~regiontrack.sweep.spec.Sweep`
         A sweep file (see :mod:`regiontrack.sweep.spec` and docs/sweeps.md).
     workers : int, optional
-        Processes (default ``os.cpu_count()``); 1 runs in this process.  With ``dask="local"``
+        Processes (default: the usable cores); 1 runs in this process.  With ``dask="local"``
         the LocalCluster's worker count.
     dask : None, "local", "tcp://host:port" or a ``distributed.Client``
     resume : bool
         Continue in a folder that holds rows of the same sweep, running only the missing runs.
     batch : int, optional
         Runs per unit of work and per call into C (default :func:`default_batch`).
-    map_mode : "serial", "thread" or "openmp"
-        How ``rollout_batch`` evaluates its columns (see benchmarks/sweep.py for this machine).
+    map_mode : "auto", "serial", "thread" or "openmp"
+        How ``rollout_batch`` evaluates its columns (default :func:`auto_map_mode`).
     save_trajectories : bool
         Also write every run's trajectory, every ``decimate``-th sample, to ``out_dir/trajectories``.
     flush_rows : int
@@ -248,11 +106,9 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
     SweepOutput
         The DataFrame of every row in the folder, statistics of this invocation, and a status.
     """
-    if not isinstance(sweep, Sweep):
-        sweep = load_sweep_file(sweep)
-    if map_mode not in MAP_MODES:
-        raise ConfigError([("--map", f"{map_mode!r} is not one of {', '.join(MAP_MODES)}")])
-    workers = int(workers or os.cpu_count() or 1)
+    sweep = sweep if isinstance(sweep, Sweep) else load_sweep_file(sweep)
+    workers = int(workers or usable_cores())
+    map_mode = _checked_map_mode(map_mode, workers, dask)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     store = ResultStore(out_dir, sweep, resume=resume, flush_rows=flush_rows)
@@ -261,63 +117,81 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
     if batch < 1:
         raise ConfigError([("--batch", f"must be >= 1, got {batch}")])
     stats: dict[str, Any] = {"backend": None, "workers": workers, "batch": batch, "map_mode": map_mode,
-             "runs_in_sweep": len(sweep), "runs_before": len(store.done), "runs_todo": len(todo)}
+                             "runs_in_sweep": len(sweep), "runs_before": len(store.done), "runs_todo": len(todo)}
     start = time.perf_counter()
     groups = group_runs(sweep, todo)
     stats["groups"] = len(groups)
-    status = "completed"
-    executor = None
-    bar = None
-    lost: list[int] = []
+    status, executor, bar, lost = "completed", None, None, []
     try:
-        executor = _executor(workers, dask)
+        executor = make_executor(workers, dask)
         bar = _bar(len(todo), sweep.name, progress)
         stats["backend"] = executor.name
-        tasks, compiled, compile_s = [], 0, 0.0
-        for group in groups:
-            library, data = None, None
-            if len(group.runs) > batch or executor.workers == 1:   # shared by batches: compile here, once
-                spec, lib = compile_group(group.config, batch, map_mode, cache_dir)
-                compiled += not lib.cache_hit
-                compile_s += lib.compile_seconds + lib.generate_seconds
-                library = asdict(spec)
-                if isinstance(executor, _Dask):
-                    data = executor.scatter(Path(spec.path).read_bytes())
-            for i in range(0, len(group.runs), batch):
-                runs = [(r.run_id, r.seed, r.overrides) for r in group.runs[i:i + batch]]
-                tasks.append(({"group_key": group.key, "config": group.config, "library": library,
-                               "parametric": group.parametric,
-                               "reduce": sweep.spec.reduce.model_dump() if sweep.spec.reduce else None,
-                               "batch": batch, "map_mode": map_mode, "cache_dir": str(cache_dir) if cache_dir else None,
-                               "runs": runs, "decimate": decimate,
-                               "trajectories": str(out_dir / "trajectories") if save_trajectories else None},
-                              data))
-        stats.update(libraries_compiled_by_client=compiled, client_compile_s=round(compile_s, 3))
+        tasks = _tasks(sweep, groups, executor, stats, out_dir, batch=batch, map_mode=map_mode, cache_dir=cache_dir,
+                       decimate=decimate, save_trajectories=save_trajectories)
         lost = _execute(executor, tasks, store, bar)
-        if lost:
-            status = "incomplete"
+        status = "incomplete" if lost else status
     except KeyboardInterrupt:
         status = "interrupted"
     finally:
-        if bar is not None:
-            bar.close()
-        store.flush()
-        if executor is not None:
-            try:
-                executor.close(wait=status != "interrupted")
-            except Exception:   # a cluster torn down by Ctrl-C: nothing left to keep
-                pass
+        _close(bar, store, executor, status)
     wall = time.perf_counter() - start
     done_now = len(store.done) - stats["runs_before"]
     stats.update(wall_s=round(wall, 3), runs_done=done_now, runs_per_s=round(done_now / wall, 3) if wall else None,
                  lost_runs=lost[:100], client_peak_rss_mib=round(_peak_rss_mib(), 1), status=status)
+    return _finish(out_dir, sweep, store, stats, summary)
+
+
+def _checked_map_mode(map_mode: str, workers: int, dask) -> str:
+    if map_mode == "auto":   # a Dask cluster's workers may sit on other machines: one thread each
+        return "serial" if dask not in (None, False) else auto_map_mode(workers)
+    if map_mode not in MAP_MODES:
+        raise ConfigError([("--map", f"{map_mode!r} is not one of auto, {', '.join(MAP_MODES)}")])
+    return map_mode
+
+
+def _tasks(sweep: Sweep, groups, executor, stats: dict, out_dir: Path, *, batch: int, map_mode: str, cache_dir,
+           decimate: int, save_trajectories: bool) -> list[tuple[dict, Any]]:
+    """(task, library bytes or None) per batch; a group shared by batches is compiled here, once."""
+    tasks, compiled, compile_s = [], 0, 0.0
+    reduce = sweep.spec.reduce.model_dump() if sweep.spec.reduce else None
+    for group in groups:
+        library, data = None, None
+        if len(group.runs) > batch or executor.workers == 1:
+            spec, lib = compile_group(group.config, batch, map_mode, cache_dir)
+            compiled += not lib.cache_hit
+            compile_s += lib.compile_seconds + lib.generate_seconds
+            library = asdict(spec)
+            if isinstance(executor, Dask):
+                data = executor.scatter(Path(spec.path).read_bytes())
+        for i in range(0, len(group.runs), batch):
+            runs = [(r.run_id, r.seed, r.overrides) for r in group.runs[i:i + batch]]
+            tasks.append(({"group_key": group.key, "config": group.config, "library": library,
+                           "parametric": group.parametric, "reduce": reduce, "batch": batch, "map_mode": map_mode,
+                           "cache_dir": str(cache_dir) if cache_dir else None, "runs": runs, "decimate": decimate,
+                           "trajectories": str(out_dir / "trajectories") if save_trajectories else None}, data))
+    stats.update(libraries_compiled_by_client=compiled, client_compile_s=round(compile_s, 3))
+    return tasks
+
+
+def _close(bar, store: ResultStore, executor, status: str) -> None:
+    if bar is not None:
+        bar.close()
+    store.flush()
+    if executor is not None:
+        try:
+            executor.close(wait=status != "interrupted")
+        except Exception:   # a cluster torn down by Ctrl-C: nothing left to keep
+            pass
+
+
+def _finish(out_dir: Path, sweep: Sweep, store: ResultStore, stats: dict, summary: bool) -> SweepOutput:
     store.write_manifest({"last_invocation": stats})
     frame = store.write_csv()
     if summary and len(frame):
         from .report import write_summary
 
         write_summary(out_dir, sweep, frame, stats)
-    return SweepOutput(out_dir, frame, stats, status)
+    return SweepOutput(out_dir, frame, stats, stats["status"])
 
 
 def _execute(executor, tasks, store, bar) -> list[int]:
@@ -341,7 +215,7 @@ def _execute(executor, tasks, store, bar) -> list[int]:
                     print(f"warning: a batch failed {attempts[i]} times ({type(exc).__name__}: {exc}); "
                           f"its runs are left for --resume", file=sys.stderr)
                     lost += [r[0] for r in remaining.pop(i)[0]["runs"]]
-                if executor.lost(exc) and isinstance(executor, _Pool):
+                if executor.lost(exc) and isinstance(executor, Pool):
                     executor.restart()   # every future of a broken pool is gone: resubmit what is left
                     break
                 continue
