@@ -6,13 +6,14 @@ world units, the sliding-mode sections) against the task configs.
 """
 
 import copy
+from dataclasses import asdict
 
 import numpy as np
 import pytest
 
 import regiontrack as rt
 from regiontrack.study import energy as study
-from regiontrack.study.variants import region_size
+from regiontrack.study.variants import GM_FRACTION, GM_TIME_CONSTANT, TOLERANCE, region_size
 
 
 def test_pareto_mask_keeps_exactly_the_non_dominated_points():
@@ -26,7 +27,7 @@ def test_pareto_mask_keeps_exactly_the_non_dominated_points():
 
 @pytest.fixture(scope="module")
 def bases():
-    return {task: study.load_base(path) for task, path in study._task_paths().items()}
+    return {task: study.load_base(path) for task, path in study.task_paths().items()}
 
 
 def test_schedule_widths_are_a_third_of_the_smallest_world_half_width(bases):
@@ -61,7 +62,7 @@ def tiny(bases, tmp_path_factory):
     jobs = [j for j in study.plan_jobs(plan, {"cube": base}, str(cache)) if j.controller in
             ("region", "scheduled", "point", "smc")]
     out = tmp_path_factory.mktemp("study")
-    rows, status = study.run_on_engine(jobs, {"cube": study._task_paths()["cube"]}, out / "sweeps", workers=1,
+    rows, status = study.run_on_engine(jobs, {"cube": study.task_paths()["cube"]}, out / "sweeps", workers=1,
                                        cache_dir=cache, resume=False, quick=True)   # the study's own path
     assert status == "completed"
     study.write_csv(out / "energy.csv", rows)
@@ -117,9 +118,9 @@ def test_tiny_study_summary_and_report_follow_the_rows(tiny, bases):
         dominated = any(np.all(np.array(o) <= mine) and np.any(np.array(o) < mine)
                         for k, o in objectives.items() if k != e["label"])
         assert e["pareto"] == (not dominated)
-    meta = {"runs": 4, "wall_s": 1.0, "quick": True, "prefix": "energy", "plan": study.asdict(plan),
-            "steady_from": study.STEADY_FROM, "tolerance": study.TOLERANCE, "gm_fraction": study.GM_FRACTION,
-            "gm_time_constant": study.GM_TIME_CONSTANT, "width_fraction": study.WIDTH_FRACTION,
+    meta = {"runs": 4, "wall_s": 1.0, "quick": True, "prefix": "energy", "plan": asdict(plan),
+            "steady_from": study.STEADY_FROM, "tolerance": TOLERANCE, "gm_fraction": GM_FRACTION,
+            "gm_time_constant": GM_TIME_CONSTANT, "width_fraction": study.WIDTH_FRACTION,
             "sliding_mode": study.sliding_mode_table({"cube": bases["cube"]}), "failed": [],
             "command": "regiontrack study energy --quick"}
     study.render_report(summary, meta, out / "energy.md")
@@ -127,7 +128,7 @@ def test_tiny_study_summary_and_report_follow_the_rows(tiny, bases):
     report = text.read_text()
     assert "## The answer" in report and "{{" not in report and "{%" not in report
     assert f"{saving['saving_power']['mean']:+.2g}" in report
-    assert f"| cube | SMC (boundary layer) | 500.0, 500.0, 500.0, 20.0, 20.0, 20.0 | 40, 40, 40, 2, 2, 2 |" in report
+    assert "| cube | SMC (boundary layer) | 500.0, 500.0, 500.0, 20.0, 20.0, 20.0 | 40, 40, 40, 2, 2, 2 |" in report
 
 
 def test_cli_study_needs_a_name_and_report_only_needs_data(tmp_path, capsys):

@@ -34,7 +34,7 @@ __all__ = ["Group", "LibrarySpec", "group_runs", "compile_group", "run_batch", "
 #: called on the worker as ``function(system=, config=, results=, options=) -> {column: number}``
 #: for every run that has results; the columns join the run's row.  Only registered names run
 #: (a sweep file names no code of its own); register more from Python before ``run_sweep``.
-REDUCERS = {"energy": "regiontrack.study.energy:sweep_metrics",
+REDUCERS = {"energy": "regiontrack.study.energy.runs:sweep_metrics",
             "energy_paper_law": "regiontrack.study.paper_law:sweep_metrics"}
 
 
