@@ -295,24 +295,26 @@ def test_a_study_clears_only_its_own_sweep_folder(tmp_path):
     assert (other / "sweep.json").is_file() and (plain / "notes.txt").read_text() == "keep"
 
 
-def test_the_batch_screen_flags_every_chunk_the_simulator_rejects():
-    # regiontrack.sweep.batch.suspects screens a batch's chunks together; only flagged runs go through
-    # the Simulator's own checks, so it must flag every chunk those checks reject (and no clean one)
-    from regiontrack.sweep.batch import RunChecks, suspects
+def test_the_batched_checks_flag_exactly_the_chunks_the_simulator_rejects():
+    # regiontrack.sweep.batch.flagged_runs runs the Simulator's checks over a batch's chunks at once; only
+    # flagged runs go through Simulator.check_chunk, so it must flag every chunk that rejects, and no other
+    from regiontrack.sweep.batch import flagged_runs
 
     system = rt.build(rt.load_config(CONFIGS / "cube.yaml"))
     sim = Simulator(system, progress=False)
     sanity, k, nx = sim.sim.sanity, sim.samples_per_chunk, system.nx
     rng = np.random.default_rng(5)
     times = 3.0 + 0.01 * np.arange(1, k + 1)
-    eta_o = np.array(sim._reference(times).full()).T
-    faults = ["none", "nan", "speed", "theta_hat", "far", "pitch", "crossing", "watch"] * 6
+    eta_o = sim.reference_at(times)
+    faults = ["none", "nan", "speed", "theta_hat", "far", "pitch", "crossing", "first_crossing", "watch"] * 5
     chunks = np.empty((len(faults), k, nx + 1))
+    previous = np.empty((len(faults), nx + 1))
     watches = np.zeros((len(faults), k, nx + 2))
     for j, fault in enumerate(faults):
         x = system.x0 + rng.normal(0, 0.05, nx)
         x[:3] = eta_o[0, :3] + rng.normal(0, 0.5, 3)
         chunks[j] = np.c_[np.tile(x, (k, 1)) + rng.normal(0, 1e-3, (k, nx)), times]
+        previous[j] = np.r_[x, 3.0]
         row = int(rng.integers(k))
         if fault == "nan":
             chunks[j, row, int(rng.integers(nx))] = np.nan
@@ -326,12 +328,13 @@ def test_the_batch_screen_flags_every_chunk_the_simulator_rejects():
             chunks[j, row, 4] = np.pi / 2 - 1e-4
         elif fault == "crossing":
             chunks[j, row:, 4] = np.pi / 2 + 0.1
+        elif fault == "first_crossing":   # between the sample before the chunk and its first sample
+            chunks[j, :, 4] = np.pi / 2 + 0.1
+            previous[j, 4] = np.pi / 2 - 0.1
         elif fault == "watch":
             watches[j, row, :2] = [times[row], 3]
-    previous_pitch = chunks[:, 0, 4].copy()
-    flagged = suspects(system, sanity, chunks, previous_pitch, eta_o, watches)
-    checks = RunChecks(sim)
-    rejected = np.array([checks.chunk(chunks[j], previous_pitch[j], watches[j], np.zeros(0)) is not None
-                         for j in range(len(faults))])
-    assert rejected.tolist() == [f != "none" for f in faults]
-    np.testing.assert_array_equal(flagged, rejected)
+    flagged = flagged_runs(sim, chunks, previous, watches, eta_o)
+    rejected = [j for j in range(len(faults))
+                if sim.check_chunk(chunks[j], previous_pitch=previous[j, 4], step_watch=watches[j]) is not None]
+    assert rejected == [j for j, f in enumerate(faults) if f != "none"]
+    assert flagged.tolist() == rejected

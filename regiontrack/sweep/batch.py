@@ -1,9 +1,10 @@
 """M runs of one group advanced together: one call into C per chunk for all of them.
 
-Per chunk, the runs' new samples are screened together (:func:`suspects`: the bounds of
-``simulation.sanity`` and the step watch, vectorised over the batch); only a run the screen flags
-goes through the Simulator's own per-run decision (:class:`RunChecks`), which finds the first bad
-sample and words the message, so a row's status, message and samples are those of the run alone.
+After each chunk the Simulator's own checks (:mod:`regiontrack.simulation.checks`) run over the
+chunks of all the batch's runs at once (:func:`flagged_runs`: each run's block preceded by its
+last accepted sample, so the pitch-crossing check sees the sample before the chunk); only a run
+they flag goes through :meth:`Simulator.check_chunk`, which finds its first bad sample or failed
+step and words the message, so a row's status, message and samples are those of the run alone.
 A diverged run stops being recorded (its column keeps being fed its last good state).
 
 The outputs a row needs (``outputs_batch``, see :mod:`regiontrack.sweep.library`) are evaluated
@@ -18,77 +19,58 @@ import time
 
 import numpy as np
 
-from ..kinematics import PITCH_LIMIT
-from ..state import V
+from ..simulation.checks import first_divergent_sample, first_failed_step, integrator_advice
 
-__all__ = ["RunChecks", "suspects", "rollout_batch"]
-
-
-class RunChecks:
-    """The Simulator's checks of one run's chunk (its first bad sample and the reason)."""
-
-    def __init__(self, simulator):
-        self.simulator = simulator
-
-    def initial(self, xt: np.ndarray, p: np.ndarray) -> str | None:
-        """Why the initial [x; t] is unusable, or None."""
-        sim = self.simulator
-        sim.p = p
-        bad, reason = sim._first_divergent(xt[None, :])
-        return None if bad is None else reason
-
-    def chunk(self, chunk: np.ndarray, previous_pitch: float, watch: np.ndarray | None,
-              p: np.ndarray) -> tuple[int, str] | None:
-        """(first bad row, message start) of a chunk of samples (and the step watch after them), as
-        ``Simulator.run`` decides it: a failed integration step wins over a later bad sample."""
-        sim = self.simulator
-        sim.p = p
-        bad, reason = sim._first_divergent(chunk, previous_pitch=previous_pitch)
-        sim._step_watch = watch
-        step_row, step_reason = sim._first_failed_step(len(chunk))
-        if step_row is not None and (bad is None or step_row <= bad):
-            return step_row, f"simulation diverged {step_reason}. "
-        if bad is not None:
-            return bad, f"simulation diverged at t = {chunk[bad, -1]:.6g} s: {reason}. "
-        return None
+__all__ = ["flagged_runs", "rollout_batch", "row_outputs"]
 
 
-def suspects(system, sanity, chunks: np.ndarray, previous_pitch: np.ndarray, eta_o: np.ndarray,
-             watches: np.ndarray | None) -> np.ndarray:
-    """Which runs' chunks (runs x samples x (nx + 1)) fail any per-sample check of the Simulator
-    (``simulation.sanity``: finite, distance to eta_o, speed, theta_hat, the pitch singularity and
-    its crossing) or the step watch: the runs :meth:`RunChecks.chunk` must decide."""
-    with np.errstate(all="ignore"):
-        flag = ~np.isfinite(chunks).all(axis=(1, 2))
-        offset = chunks[:, :, :3] - eta_o[None, :, :3]
-        distance = np.sqrt(np.einsum("rsi,rsi->rs", offset, offset))
-        flag |= ~(distance <= sanity.max_position_error * (1 + 1e-9)).all(axis=1)   # a margin for rounding
-        flag |= np.abs(chunks[:, :, V]).max(axis=(1, 2)) > sanity.max_speed
-        flag |= np.abs(chunks[:, :, system.state.theta_hat]).max(axis=(1, 2)) > sanity.max_parameter
-        cos_pitch = np.cos(chunks[:, :, 4])
-        before = np.concatenate([np.cos(previous_pitch)[:, None], cos_pitch[:, :-1]], axis=1)
-        flag |= ((np.abs(cos_pitch) < np.cos(PITCH_LIMIT)) | (before * cos_pitch < 0)).any(axis=1)
+def _blocks_failing(check, rows: np.ndarray, block: int) -> list[int]:
+    """The blocks (of ``block`` rows each) of ``rows`` in which ``check(rows[start:]) -> (row, _)``
+    finds a failing row: one call per failing block, and one more."""
+    found, start = [], 0
+    while start < len(rows):
+        row, _ = check(start)
+        if row is None:
+            break
+        found.append((start + row) // block)
+        start = (found[-1] + 1) * block
+    return found
+
+
+def flagged_runs(simulator, chunks: np.ndarray, previous: np.ndarray, watches: np.ndarray | None,
+                 eta_o: np.ndarray) -> np.ndarray:
+    """Indices of the runs whose chunk (runs x samples x (nx + 1)) fails a per-sample check of the
+    Simulator or whose step watch shows a failed step; ``previous`` (runs x (nx + 1)): each run's
+    sample before the chunk (accepted already); ``eta_o``: the reference at the chunk's times,
+    which the runs share."""
+    n, k, nxt = chunks.shape
+    stacked = np.concatenate([previous[:, None, :], chunks], axis=1).reshape(n * (k + 1), nxt)
+    reference = np.concatenate([previous[:, None, :3], np.broadcast_to(eta_o[None, :, :3], (n, k, 3))],
+                               axis=1).reshape(n * (k + 1), 3)   # the accepted sample: distance 0
+    names, sanity = simulator.state_names(), simulator.sim.sanity
+    theta_hat = simulator.system.state.theta_hat
+    bad = set(_blocks_failing(lambda s: first_divergent_sample(stacked[s:], reference[s:], sanity, names, theta_hat),
+                              stacked, k + 1))
     if watches is not None:
-        flag |= (watches[:, :, 1] > 0).any(axis=1)
-    return flag
+        flat = watches.reshape(n * k, -1)
+        bad |= set(_blocks_failing(lambda s: first_failed_step(flat[s:], len(flat) - s, names, sanity), flat, k))
+    return np.array(sorted(bad), dtype=int)
 
 
-def _screened(runtime, chunks, previous_pitch, watches, P, active_rows) -> np.ndarray:
-    """The runs among ``active_rows`` the exact checks must see (all of them when the screen
-    cannot be shared: eta_o depends on p, or the runs' times differ)."""
-    times = chunks[active_rows, :, -1]
-    if runtime.reference is None or not (times == times[:1]).all():
-        return np.ones(len(active_rows), dtype=bool)
-    k = runtime.simulator.samples_per_chunk
-    with np.errstate(all="ignore"):
-        eta_o = runtime.reference(np.resize(times[0], k)).full().T[:times.shape[1]]
-    return suspects(runtime.system, runtime.simulator.sim.sanity, chunks[active_rows], previous_pitch[active_rows],
-                    eta_o, None if watches is None else watches[active_rows])
+def _to_check(runtime, chunks, previous, watches, P, rows: np.ndarray) -> np.ndarray:
+    """The runs among ``rows`` whose chunk the Simulator must decide (all of them when the runs do
+    not share the reference: eta_o depends on p, or their times differ)."""
+    times = chunks[rows, :, -1]
+    sim = runtime.simulator
+    if runtime.reference_depends_on_p or not (times == times[:1]).all():
+        return rows
+    eta_o = sim.reference_at(times[0])
+    return rows[flagged_runs(sim, chunks[rows], previous[rows], None if watches is None else watches[rows], eta_o)]
 
 
 def rollout_batch(runtime, runs: list[tuple[np.ndarray, np.ndarray]]):
     """Advance up to M runs ``(x0, p)`` together and yield each one's Results, in order."""
-    from ..simulation import Results, _advice
+    from ..simulation import Results
 
     system, cfg, sim = runtime.system, runtime.simulator.sim, runtime.simulator
     m, n, k, nxt = runtime.batch, len(runs), sim.samples_per_chunk, system.nx + 1
@@ -107,8 +89,8 @@ def rollout_batch(runtime, runs: list[tuple[np.ndarray, np.ndarray]]):
     status, message = ["completed"] * n, [""] * n
     start = time.perf_counter()
     for j in range(n):
-        reason = runtime.checks.initial(xt[j], P[j])
-        if reason is not None:
+        bad, reason = sim.first_divergent(xt[j:j + 1], p=P[j])
+        if bad is not None:
             end[j], status[j], message[j] = 1, "diverged", f"the initial state is unusable: {reason}"
     active = np.array([s == "completed" for s in status] + [False] * (m - n))
     done = 0
@@ -119,14 +101,13 @@ def rollout_batch(runtime, runs: list[tuple[np.ndarray, np.ndarray]]):
         take = min(k, total - done)
         chunks = XT.reshape(m, k, nxt)[:, :take]
         watches = watch[0].reshape(m, k, -1)[:, :take] if watch else None
-        rows = np.flatnonzero(active[:n])
-        flagged = rows[_screened(runtime, chunks, xt[:, 4], watches, P, rows)]
-        for j in flagged.tolist():
-            found = runtime.checks.chunk(chunks[j], xt[j, 4], None if watches is None else watches[j], P[j])
+        for j in _to_check(runtime, chunks, xt, watches, P, np.flatnonzero(active[:n])).tolist():
+            found = sim.check_chunk(chunks[j], previous_pitch=xt[j, 4],
+                                    step_watch=None if watches is None else watches[j], p=P[j])
             if found is not None:
-                bad, text = found
-                history[j, done + 1:done + 1 + bad] = chunks[j, :bad]
-                end[j], status[j], message[j] = done + 1 + bad, "diverged", text + _advice(cfg)
+                history[j, done + 1:done + 1 + found.row] = chunks[j, :found.row]
+                end[j], status[j] = done + 1 + found.row, "diverged"
+                message[j] = f"{found.message}. {integrator_advice(cfg)}"
                 active[j] = False
         if active[:n].all():
             history[:, done + 1:done + 1 + take] = chunks[:n]
@@ -144,8 +125,7 @@ def rollout_batch(runtime, runs: list[tuple[np.ndarray, np.ndarray]]):
         t, x = h[:, -1], h[:, :-1]
         if outputs is None:                   # a reducer may read any output: the Simulator's, per run
             post = time.perf_counter()
-            sim.p = P[j]
-            out = sim._outputs(sim.library, t, x)
+            out = sim.evaluate_outputs(t, x, p=P[j])
             outputs_s = time.perf_counter() - post
         else:
             out = {name: value[j, :end[j]] for name, value in outputs.items()}

@@ -39,8 +39,8 @@ REDUCERS = {"energy": "regiontrack.study.energy.runs:sweep_metrics",
 
 
 class _GroupRuntime:
-    """What a worker keeps per group: the built system, a Simulator bound to the loaded library,
-    the batched calls and the reference eta_o(t) at a chunk's samples (None if it depends on p)."""
+    """What a worker keeps per group: the built system, a Simulator bound to the loaded library
+    and the batched calls."""
 
     def __init__(self, config: dict, library, batch: int, with_row_outputs: bool):
         import casadi as ca
@@ -48,22 +48,19 @@ class _GroupRuntime:
         from ..config import load_config
         from ..simulation import Simulator, ZeroCopyCall
         from ..system import build
-        from .batch import RunChecks
 
         self.config = load_config(config)
         self.system = build(self.config)
         self.simulator = Simulator(self.system, progress=False)
         self.simulator.library = library
-        self.checks = RunChecks(self.simulator)
         self.batch = batch
-        self.batch_call = self.outputs_call = self.reference = None
+        self.batch_call = self.outputs_call = None
+        law = self.system.law
+        self.reference_depends_on_p = bool(self.system.is_parametric and ca.depends_on(law.eta_o, self.system.p))
         if "rollout_batch" in library.functions:
             self.batch_call = ZeroCopyCall(library["rollout_batch"])
             if with_row_outputs:
                 self.outputs_call = ZeroCopyCall(library["outputs_batch"])
-            law = self.system.law
-            if not (self.system.is_parametric and ca.depends_on(law.eta_o, self.system.p)):
-                self.reference = ca.Function("eta_o", [law.t], [law.eta_o]).map(self.simulator.samples_per_chunk)
 
     def row_outputs(self, history, end, P):
         from .batch import row_outputs

@@ -17,6 +17,8 @@ bytes the client sent (Dask) into its own cache once; it never compiles per run.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import time
@@ -55,7 +57,11 @@ def _batched(function, name: str, columns: int, map_mode: str, input_names: list
 
     inputs = [ca.MX.sym(label, function.size1_in(i), 1 if label == "h" else columns)
               for i, label in enumerate(input_names)]
-    outs = function.map(columns, map_mode)(*inputs)
+    # CasADi's Python build has no OpenMP and warns that *its own* evaluation of the map is serial;
+    # the generated C has the omp pragmas and is compiled with -fopenmp (_flags): the warning is noise
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        mapped = function.map(columns, map_mode)
+    outs = mapped(*inputs)
     outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
     return ca.Function(name, inputs, outs, input_names, function.name_out())
 
