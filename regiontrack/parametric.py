@@ -34,8 +34,8 @@ from pydantic import BaseModel
 
 from .expressions import ExpressionError, parse_expression
 
-__all__ = ["ParameterEntry", "ParameterLayout", "parse_key_path", "symbolize", "is_symbolic", "column",
-           "SUPPORTED_PATHS"]
+__all__ = ["ParameterEntry", "ParameterLayout", "parse_key_path", "walk_key_path", "KeyPathError", "symbolize",
+           "is_symbolic", "column", "SUPPORTED_PATHS"]
 
 #: Key paths that can be runtime parameters (regular expressions on the full path of a number).
 SUPPORTED_PATHS = {
@@ -93,6 +93,48 @@ def _format_path(parts: Iterable[str | int]) -> str:
     for p in parts:
         out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
     return out
+
+
+class KeyPathError(KeyError, ValueError):
+    """A key path that does not lead where it should (its message names the step)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def walk_key_path(data, tokens: list[str | int], *, create: bool = False, visit=None, unset_hint: str = ""):
+    """The container of the last step of ``tokens`` (:func:`parse_key_path`) in ``data`` (nested
+    dicts and lists), and that step: ``(container, token)``.
+
+    The one walker of key paths: sweep axes and overrides (every step must exist) and
+    ``regiontrack run --set`` (``create``: a missing or null mapping on the way becomes ``{}``, the
+    last key may be new).  ``visit(token, node, where)`` runs before each step (``--set`` checks
+    the schema there).  Raises :class:`KeyPathError` naming the step; ``unset_hint`` follows
+    "is not set" for a null block on the way.
+    """
+    node = data
+    for depth, token in enumerate(tokens):
+        where = _format_path(tokens[:depth])
+        if visit is not None:
+            visit(token, node, where)
+        here, last = where or "the config", depth == len(tokens) - 1
+        if isinstance(token, int):
+            if not isinstance(node, list):
+                raise KeyPathError(f"{here} is not a list")
+            if not 0 <= token < len(node):
+                raise KeyPathError(f"index [{token}] is out of range ({here} has {len(node)} entries)")
+        elif not isinstance(node, dict):
+            raise KeyPathError(f"{here} is not set{unset_hint}" if node is None
+                               else f"{here} is a value, not a mapping with keys")
+        elif create and not last and node.get(token) is None:
+            node[token] = {}
+        elif token not in node and not (create and last):
+            known = ", ".join(sorted(map(str, node)))
+            raise KeyPathError(f"unknown key {token!r} under {here} (known: {known})")
+        if last:
+            return node, token
+        node = node[token]
+    raise KeyPathError("an empty key path")
 
 
 def _c_name(path: str) -> str:

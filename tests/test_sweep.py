@@ -3,7 +3,9 @@ bad sweep files; diverging runs as rows."""
 
 from __future__ import annotations
 
+import copy
 import os
+import re
 import signal
 import threading
 import time
@@ -338,3 +340,32 @@ def test_the_batched_checks_flag_exactly_the_chunks_the_simulator_rejects():
                 if sim.check_chunk(chunks[j], previous_pitch=previous[j, 4], step_watch=watches[j]) is not None]
     assert rejected == [j for j, f in enumerate(faults) if f != "none"]
     assert flagged.tolist() == rejected
+
+
+def test_sweep_overrides_and_run_set_walk_key_paths_alike():
+    # one walker (parametric.walk_key_path) serves sweep key paths and `regiontrack run --set`: every leaf
+    # of a resolved config set both ways gives the same config; a missing key fails both ways, naming it
+    from regiontrack.config.overrides import apply_overrides
+    from regiontrack.sweep.spec import get_key_path, set_key_path
+
+    base = rt.load_config(CONFIGS / "pipe_ocean.yaml").model_dump(mode="json")
+
+    def leaves(node, path=""):
+        if isinstance(node, dict):
+            return [p for k, v in node.items() for p in leaves(v, f"{path}.{k}" if path else k)]
+        if isinstance(node, list) and node:
+            return [p for i, v in enumerate(node) for p in leaves(v, f"{path}[{i}]")]
+        return [path] if isinstance(node, (int, float)) and not isinstance(node, bool) else []
+
+    paths = leaves(base)
+    assert len(paths) > 100
+    for path in paths[::7]:
+        value = get_key_path(base, path) + 1
+        mine = copy.deepcopy(base)
+        set_key_path(mine, path, value)
+        assert apply_overrides(base, [f"{path}={value!r}"]) == mine, path
+    for path in ("controller.Kvv", "regions[7].radius"):
+        with pytest.raises(KeyError, match=re.escape(path.split(".")[-1].split("[")[0])):
+            set_key_path(copy.deepcopy(base), path, 1)
+        with pytest.raises(rt.ConfigError, match="--set"):
+            apply_overrides(base, [f"{path}=1"])

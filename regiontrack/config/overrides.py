@@ -8,7 +8,7 @@ from typing import Annotated, Union, get_args, get_origin
 from pydantic import BaseModel
 
 from ..config_source import SourceError, parse_yaml_text
-from ..parametric import parse_key_path
+from ..parametric import parse_key_path, walk_key_path
 from .errors import ConfigError
 from .regions import RegionConfig
 from .schema import Config
@@ -84,19 +84,15 @@ def apply_overrides(data: dict, overrides: list[str], source: str | None = None)
         except SourceError as exc:
             problems.append((key, f"--set value {text!r} is not valid YAML: {exc}"))
             continue
-        node, alternatives, where = data, [Config], ""
+        alternatives = [Config]
+
+        def check_schema(token, node, where):   # the annotations one step deeper (ValueError naming the path)
+            nonlocal alternatives
+            alternatives = _resolve_key(alternatives, token, node, where)
+
         try:
-            for depth, tok in enumerate(tokens):
-                alternatives = _resolve_key(alternatives, tok, node, where)
-                where += f"[{tok}]" if isinstance(tok, int) else (f".{tok}" if where else tok)
-                if depth == len(tokens) - 1:
-                    node[tok] = value
-                elif isinstance(tok, int) or isinstance(node.get(tok), (dict, list)):
-                    node = node[tok]
-                elif node.get(tok) is None:
-                    node[tok] = node = {}
-                else:
-                    raise ValueError(f"{where} is a value, not a mapping with keys")
+            parent, last = walk_key_path(data, tokens, create=True, visit=check_schema)
+            parent[last] = value
         except ValueError as exc:
             problems.append((key, f"--set: {exc}"))
     if problems:

@@ -46,7 +46,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..config import ConfigError, format_validation_error, load_config
 from ..config_source import SourceError, read_yaml
-from ..parametric import parse_key_path
+from ..parametric import KeyPathError, parse_key_path, walk_key_path
 
 __all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file", "sweep_of_configs", "parse_key_path",
            "set_key_path", "get_key_path", "STATE_KEYS"]
@@ -54,45 +54,25 @@ __all__ = ["SweepFile", "SweepRun", "Sweep", "load_sweep_file", "is_sweep_file",
 #: key paths under these prefixes only change the initial state x0, an input of the compiled rollout
 STATE_KEYS = ("initial_state.eta", "initial_state.v")
 
-def _walk(data, tokens, path):
-    node = data
-    for depth, token in enumerate(tokens):
-        here = _format(tokens[:depth]) or "the config"
-        if isinstance(token, int):
-            if not isinstance(node, list):
-                raise KeyError(f"{path}: {here} is not a list")
-            if not 0 <= token < len(node):
-                raise KeyError(f"{path}: index [{token}] is out of range ({here} has {len(node)} entries)")
-        else:
-            if not isinstance(node, dict):
-                what = "not set in the base config (set the whole block in overrides)" if node is None \
-                    else "not a mapping"
-                raise KeyError(f"{path}: {here} is {what}")
-            if token not in node:
-                known = ", ".join(sorted(map(str, node)))
-                raise KeyError(f"{path}: unknown key {token!r} under {here} (known: {known})")
-        node = node[token]
-    return node
-
-
-def _format(tokens) -> str:
-    out = ""
-    for t in tokens:
-        out += f"[{t}]" if isinstance(t, int) else (("." if out else "") + t)
-    return out
+def _walk(data: dict, path: str):
+    """(container, last step) of ``path`` in ``data``, every step existing (KeyError naming the path)."""
+    try:
+        return walk_key_path(data, parse_key_path(path),
+                             unset_hint=" in the base config (set the whole block in overrides)")
+    except KeyPathError as exc:
+        raise KeyPathError(f"{path}: {exc}") from None
 
 
 def get_key_path(data: dict, path: str):
     """The value at ``path``; KeyError naming the path if it does not exist."""
-    return _walk(data, parse_key_path(path), path)
+    parent, last = _walk(data, path)
+    return parent[last]
 
 
 def set_key_path(data: dict, path: str, value) -> None:
     """Set ``path`` (which must exist) to ``value`` in place."""
-    tokens = parse_key_path(path)
-    parent = _walk(data, tokens[:-1], path)
-    _walk(parent, tokens[-1:], path)   # the leaf must exist too
-    parent[tokens[-1]] = value
+    parent, last = _walk(data, path)
+    parent[last] = value
 
 
 # ----------------------------------------------------------------------------- schema
