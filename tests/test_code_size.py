@@ -20,11 +20,6 @@ FUNCTION_LINES = 80
 #: "path" (a module over MODULE_LINES) or "path:Qualified.name" (a function over FUNCTION_LINES),
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
-    "regiontrack/sweep/engine.py",                          # issue13
-    "regiontrack/sweep/runner.py:run_sweep",                # issue13
-    "regiontrack/study/energy.py",                          # issue13
-    "benchmarks/energy.py",                                 # issue13
-    "benchmarks/energy.py:write_report",                    # issue13
     "benchmarks/stiff.py:main",                             # issue17
     "regiontrack/system.py:build",                          # issue10e
     "regiontrack/cli.py:_parser",                           # issue10e
