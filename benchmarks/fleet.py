@@ -4,7 +4,7 @@
 Usage::
 
     .venv/bin/python benchmarks/fleet.py            # N = 1, 2, 4, 8, 16, 32 (long: compiles)
-    .venv/bin/python benchmarks/fleet.py --quick    # N = 1, 2, 4, 8, one repeat
+    .venv/bin/python benchmarks/fleet.py --quick    # N = 1, 2, 4, 8, 5 calls per row
 
     .venv/bin/python benchmarks/fleet.py --report-only   # re-render report and figure from the saved data
 
@@ -150,7 +150,7 @@ def plot(rows: list[dict], sizes: list[int], path: Path) -> None:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N up to 8, one repeat")
+    parser.add_argument("--quick", action="store_true", help="N up to 8, 5 calls per row (a full run: 21)")
     parser.add_argument("--sizes", type=int, nargs="*", help="override the list of N")
     add_report_only(parser)
     args = parser.parse_args(argv)
