@@ -101,6 +101,7 @@ def _prepare_region_entry(settings, cache, kind, n):
     cpu = {"hot": lib.unit_seconds.get(hot), "cold": lib.unit_seconds.get(cold),
            "fast_hot": fast_lib.unit_seconds.get(fast_lib.source_path.name),
            "fast_cold": fast_lib.unit_seconds.get(fast_lib.source_path.name.replace(".c", "_cold.c"))}
+    src_kb, text_kb = lib.source_path.stat().st_size / 1024, library_text_kb(lib.path)
     shutil.rmtree(fast_tmp, ignore_errors=True)
     if tmp:
         shutil.rmtree(tmp, ignore_errors=True)   # the library stays mapped
@@ -112,7 +113,7 @@ def _prepare_region_entry(settings, cache, kind, n):
     return {"kind": kind, "n": n, "nf": system.n_regions, "system": system, "lib": lib, "fast_lib": fast_lib,
             "fast_library_s": fast_library_s, "cpu": cpu, "model": model, "build_s": build_s,
             "library_s": library_s, "gcc_s": lib.compile_seconds, "cache_hit": lib.cache_hit,
-            "src_kb": lib.source_path.stat().st_size / 1024, "text_kb": library_text_kb(lib.path),
+            "src_kb": src_kb, "text_kb": text_kb,
             "instructions": system.closed_loop.n_instructions(), "check": check}
 
 
