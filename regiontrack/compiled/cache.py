@@ -25,8 +25,8 @@ from .compiler import EnvironmentProblem
 from .loading import _paths_loaded_in_this_process, load_functions
 
 __all__ = ["CACHE_FORMAT_VERSION", "STALE_TEMPORARY_SECONDS", "CacheLookup", "cache_info", "cache_key",
-           "default_cache_dir", "file_sha256", "look_up_cached_library", "prune_cache", "read_checksum_record",
-           "remove_orphans", "write_checksum_record"]
+           "default_cache_dir", "entry_folder", "file_sha256", "look_up_cached_library", "prune_cache",
+           "read_checksum_record", "remove_orphans", "write_checksum_record", "write_entry_files"]
 
 logger = logging.getLogger(__name__)
 
@@ -58,6 +58,29 @@ def default_cache_dir() -> pathlib.Path:
     except (RuntimeError, KeyError):
         raise EnvironmentProblem("no folder for the compiled-C cache: HOME is not set; set HOME or "
                                  "REGIONTRACK_CACHE (or pass --cache-dir)") from None
+
+
+def entry_folder(cache_dir: str | os.PathLike | None, name: str, key: str) -> pathlib.Path:
+    """The cache entry of a build (created if missing): ``<cache root>/<name>-<key[:16]>``, the
+    root ``cache_dir`` or :func:`default_cache_dir`."""
+    root = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    entry_dir = root.expanduser().resolve() / f"{name}-{key[:16]}"
+    entry_dir.mkdir(parents=True, exist_ok=True)
+    return entry_dir
+
+
+def write_entry_files(entry_dir: pathlib.Path, files: Mapping[str, str], argument: str) -> list[pathlib.Path]:
+    """Write hand-written sources (``{file name: text}``) into a cache entry; returns the ``.c``
+    files among them, in order.  ``argument`` names where they came from in the error for a
+    name that is not a plain file name."""
+    c_files = []
+    for file_name, text in files.items():
+        if os.path.basename(file_name) != file_name:
+            raise ValueError(f"{argument}: {file_name!r} must be a plain file name")
+        write_text_atomically(entry_dir / file_name, text)
+        if file_name.endswith(".c"):
+            c_files.append(entry_dir / file_name)
+    return c_files
 
 
 # --------------------------------------------------------------------------

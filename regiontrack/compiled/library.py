@@ -20,10 +20,11 @@ from .cache import (
     _remove_quietly,
     _touch,
     cache_key,
-    default_cache_dir,
+    entry_folder,
     look_up_cached_library,
     remove_orphans,
     write_checksum_record,
+    write_entry_files,
 )
 from .compiler import compiler_version, find_compiler
 from .loading import load_functions
@@ -146,7 +147,7 @@ def compile_functions(functions: Sequence[casadi.Function] | casadi.Function,
     compiler_command = find_compiler(compiler)
     key = cache_key(sources.source, compiler_command, compiler_version(compiler_command), sources.flags,
                     sources.key_extra())
-    entry_dir = _entry_dir(cache_dir, name, key)
+    entry_dir = entry_folder(cache_dir, name, key)
     start = time.perf_counter()
     cached = look_up_cached_library(entry_dir, name, sources.function_names, sources.prefixes)
     if cached.functions is not None and cached.library_path is not None:
@@ -214,14 +215,6 @@ class LibrarySources:
         return extra
 
 
-def _entry_dir(cache_dir: str | os.PathLike | None, name: str, key: str) -> pathlib.Path:
-    """The cache entry of a library (created if missing): ``<cache root>/<name>-<key[:16]>``."""
-    root = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    entry_dir = root.expanduser().resolve() / f"{name}-{key[:16]}"
-    entry_dir.mkdir(parents=True, exist_ok=True)
-    return entry_dir
-
-
 def _build(entry_dir: pathlib.Path, compiler_command: list[str],
            sources: LibrarySources) -> tuple[pathlib.Path, dict[str, float]]:
     """Write the sources into a cache entry, compile them into a library nobody has loaded yet and
@@ -238,12 +231,7 @@ def _build(entry_dir: pathlib.Path, compiler_command: list[str],
             cold_path = entry_dir / f"{sources.name}_cold.c"
             write_text_atomically(cold_path, sources.cold_source)
             units.append((cold_path, sources.cold_flags))
-        for file_name, text in sources.c_sources.items():
-            if os.path.basename(file_name) != file_name:
-                raise ValueError(f"c_sources: {file_name!r} must be a plain file name")
-            write_text_atomically(entry_dir / file_name, text)
-            if file_name.endswith(".c"):
-                units.append((entry_dir / file_name, sources.flags))
+        units += [(path, sources.flags) for path in write_entry_files(entry_dir, sources.c_sources, "c_sources")]
         unit_seconds = compile_and_link(compiler_command, units, library_path)
     write_checksum_record(_checksum_path(entry_dir, sources.name), library_path)
     return library_path, unit_seconds

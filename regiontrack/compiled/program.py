@@ -31,10 +31,11 @@ from .build import _compilation_error, compile_shared_library
 from .cache import (
     _remove_quietly,
     cache_key,
-    default_cache_dir,
+    entry_folder,
     file_sha256,
     read_checksum_record,
     write_checksum_record,
+    write_entry_files,
 )
 from .compiler import compiler_version, find_compiler
 from .source import generate_source
@@ -104,9 +105,7 @@ def compile_program(functions: Sequence[casadi.Function] | casadi.Function, name
     flags, main_flags = [str(f) for f in flags], [str(f) for f in main_flags]
     key = cache_key(source, compiler_command, compiler_version(compiler_command), flags,
                     {"program": dict(main_sources), "main_flags": main_flags, "shared_library": shared_library})
-    root = pathlib.Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    entry_dir = root.expanduser().resolve() / f"{name}-{key[:16]}"
-    entry_dir.mkdir(parents=True, exist_ok=True)
+    entry_dir = entry_folder(cache_dir, name, key)
     executable, record = entry_dir / name, entry_dir / f"{name}.sha256"
     source_path = entry_dir / f"{name}.c"
     recorded = read_checksum_record(record)
@@ -115,13 +114,7 @@ def compile_program(functions: Sequence[casadi.Function] | casadi.Function, name
 
     start = time.perf_counter()
     write_text_atomically(source_path, source)
-    mains = []
-    for file_name, text in main_sources.items():
-        if os.path.basename(file_name) != file_name:
-            raise ValueError(f"main_sources: {file_name!r} must be a plain file name")
-        write_text_atomically(entry_dir / file_name, text)
-        if file_name.endswith(".c"):
-            mains.append(entry_dir / file_name)
+    mains = write_entry_files(entry_dir, main_sources, "main_sources")
     if not mains:
         raise ValueError("main_sources: need at least one .c file (the one that defines main)")
     _build_executable(compiler_command, flags, main_flags, source_path, mains, executable, shared_library)
