@@ -72,8 +72,21 @@ _RUNTIMES: dict[str, _GroupRuntime] = {}   # per worker process: group key -> ru
 _MAX_RUNTIMES = 64
 
 
+def _runtime_key(task: dict) -> str:
+    return f"{task['group_key']}-{task['batch']}-{task['map_mode']}-{bool(task.get('reduce'))}"
+
+
+def preload(task: dict, library) -> None:
+    """Build the runtime of ``task``'s group here (in the client), so that workers forked from this
+    process afterwards (a process pool, a LocalCluster) start with it instead of each building it
+    (load_config, build, Simulator: about 1 s of CPU per worker and group for the cube)."""
+    key = _runtime_key(task)
+    if key not in _RUNTIMES and len(_RUNTIMES) < _MAX_RUNTIMES:
+        _RUNTIMES[key] = _GroupRuntime(task["config"], library, task["batch"], not task.get("reduce"))
+
+
 def _runtime(task: dict, library_data: bytes | None) -> _GroupRuntime:
-    key = f"{task['group_key']}-{task['batch']}-{task['map_mode']}-{bool(task.get('reduce'))}"
+    key = _runtime_key(task)
     runtime = _RUNTIMES.get(key)
     if runtime is None:
         library = None

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import ConfigError
+from . import engine
 from .engine import MAP_MODES, compile_group, group_runs
 from .executors import Dask, Pool, make_executor
 from .spec import Sweep, load_sweep_file
@@ -123,11 +124,15 @@ def run_sweep(sweep, out_dir, *, workers: int | None = None, dask=None, resume: 
     stats["groups"] = len(groups)
     status, executor, bar, lost = "completed", None, None, []
     try:
+        tasks = _tasks(sweep, groups, stats, out_dir, batch=batch, map_mode=map_mode, cache_dir=cache_dir,
+                       decimate=decimate, save_trajectories=save_trajectories,
+                       compile_here=lambda g: len(g.runs) > batch or (workers == 1 and dask in (None, False)),
+                       preload=dask in (None, False, "local"))
         executor = make_executor(workers, dask)
+        if isinstance(executor, Dask):   # workers on other machines get the library as bytes
+            tasks = _with_library_bytes(executor, tasks)
         bar = _bar(len(todo), sweep.name, progress)
         stats["backend"] = executor.name
-        tasks = _tasks(sweep, groups, executor, stats, out_dir, batch=batch, map_mode=map_mode, cache_dir=cache_dir,
-                       decimate=decimate, save_trajectories=save_trajectories)
         lost = _execute(executor, tasks, store, bar)
         status = "incomplete" if lost else status
     except KeyboardInterrupt:
@@ -149,28 +154,42 @@ def _checked_map_mode(map_mode: str, workers: int, dask) -> str:
     return map_mode
 
 
-def _tasks(sweep: Sweep, groups, executor, stats: dict, out_dir: Path, *, batch: int, map_mode: str, cache_dir,
-           decimate: int, save_trajectories: bool) -> list[tuple[dict, Any]]:
-    """(task, library bytes or None) per batch; a group shared by batches is compiled here, once."""
+def _tasks(sweep: Sweep, groups, stats: dict, out_dir: Path, *, batch: int, map_mode: str, cache_dir, decimate: int,
+           save_trajectories: bool, compile_here, preload: bool) -> list[tuple[dict, Any]]:
+    """(task, None) per batch.  A group ``compile_here`` says so of (shared by batches) is compiled
+    here, once, and with ``preload`` its runtime is built here too, before the workers are forked
+    (:func:`engine.preload`); the other groups are compiled by the worker that gets their batch."""
     tasks, compiled, compile_s = [], 0, 0.0
     reduce = sweep.spec.reduce.model_dump() if sweep.spec.reduce else None
     for group in groups:
-        library, data = None, None
-        if len(group.runs) > batch or executor.workers == 1:
+        library, lib = None, None
+        if compile_here(group):
             spec, lib = compile_group(group.config, batch, map_mode, cache_dir)
             compiled += not lib.cache_hit
             compile_s += lib.compile_seconds + lib.generate_seconds
             library = asdict(spec)
-            if isinstance(executor, Dask):
-                data = executor.scatter(Path(spec.path).read_bytes())
         for i in range(0, len(group.runs), batch):
             runs = [(r.run_id, r.seed, r.overrides) for r in group.runs[i:i + batch]]
             tasks.append(({"group_key": group.key, "config": group.config, "library": library,
                            "parametric": group.parametric, "reduce": reduce, "batch": batch, "map_mode": map_mode,
                            "cache_dir": str(cache_dir) if cache_dir else None, "runs": runs, "decimate": decimate,
-                           "trajectories": str(out_dir / "trajectories") if save_trajectories else None}, data))
+                           "trajectories": str(out_dir / "trajectories") if save_trajectories else None}, None))
+        if lib is not None and preload:
+            engine.preload(tasks[-1][0], lib)
     stats.update(libraries_compiled_by_client=compiled, client_compile_s=round(compile_s, 3))
     return tasks
+
+
+def _with_library_bytes(executor, tasks: list[tuple[dict, Any]]) -> list[tuple[dict, Any]]:
+    """The tasks with their library's bytes scattered to the cluster (once per library)."""
+    scattered: dict[str, Any] = {}
+    out = []
+    for task, _ in tasks:
+        spec = task["library"]
+        if spec is not None and spec["sha256"] not in scattered:
+            scattered[spec["sha256"]] = executor.scatter(Path(spec["path"]).read_bytes())
+        out.append((task, scattered[spec["sha256"]] if spec is not None else None))
+    return out
 
 
 def _close(bar, store: ResultStore, executor, status: str) -> None:
@@ -232,7 +251,7 @@ def _peak_rss_mib() -> float:
 def _bar(total, name, progress):
     from tqdm import tqdm
 
-    from ..simulation import _progress_enabled
+    from ..simulation import progress_enabled
 
-    enabled = _progress_enabled() if progress is None else progress
+    enabled = progress_enabled() if progress is None else progress
     return tqdm(total=total, desc=f"sweep {name}", unit="run", smoothing=0.1, disable=not enabled)
