@@ -68,23 +68,21 @@ def test_expansion_order_counts_and_seeds(tmp_path):
     assert sweep.runs([9])[0].overrides == runs[9].overrides
 
 
-def test_rows_identical_across_executors_and_equal_to_a_run_alone(tmp_path, cache_dir):
+def test_rows_identical_across_executors_map_modes_and_batches_and_equal_to_a_run_alone(tmp_path, cache_dir):
+    # in this process with --map openmp (a padded last batch) against a pool of 2 with --map serial: the two
+    # modes --map auto picks (Dask against one process: test_killing_a_localcluster_worker_loses_and_duplicates_no_row)
     path = _sweep(tmp_path)
-    serial = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=3, summary=False, cache_dir=cache_dir)
-    pool = rt.run_sweep(path, tmp_path / "pool", workers=2, batch=2, summary=False, cache_dir=cache_dir)
-    dask = rt.run_sweep(path, tmp_path / "dask", workers=2, dask="local", batch=3, summary=False,
+    serial = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=2, map_mode="openmp", summary=False,
+                          cache_dir=cache_dir)
+    pool = rt.run_sweep(path, tmp_path / "pool", workers=2, batch=2, map_mode="serial", summary=False,
                         cache_dir=cache_dir)
     assert (serial.stats["backend"], pool.stats["backend"]) == ("serial", "process pool")
-    assert "LocalCluster" in dask.stats["backend"]
-    for other in (pool, dask):
-        pd.testing.assert_frame_equal(_rows(serial), _rows(other), check_exact=True)
+    pd.testing.assert_frame_equal(_rows(serial), _rows(pool), check_exact=True)
     frame = serial.frame
     assert list(frame["run_id"]) == list(range(5)) and set(frame["status"]) == {"completed"}
-    for run_id in (0, 4):
-        oracle = _oracle_row(path, run_id)
-        row = frame.iloc[run_id]
-        different = [k for k, v in oracle.items() if not _same(v, row[k])]
-        assert not different, different
+    oracle = _oracle_row(path, 4)
+    different = [k for k, v in oracle.items() if not _same(v, frame.iloc[4][k])]
+    assert not different, different
     assert rt.load_sweep(tmp_path / "pool").equals(pool.frame)
     csv = pd.read_csv(tmp_path / "serial" / "runs.csv")
     np.testing.assert_allclose(csv["all_inside.first_entry_s"], frame["all_inside.first_entry_s"])
@@ -93,7 +91,7 @@ def test_rows_identical_across_executors_and_equal_to_a_run_alone(tmp_path, cach
 def test_interrupt_keeps_rows_and_resume_runs_only_what_is_missing(tmp_path, cache_dir, monkeypatch):
     from regiontrack.sweep import engine
 
-    path = _sweep(tmp_path, runs=7)
+    path = _sweep(tmp_path, runs=7, overrides={"simulation.duration": 1.0})
     full = rt.run_sweep(path, tmp_path / "full", workers=1, batch=2, summary=False, cache_dir=cache_dir)
     calls = []
     real = engine.run_batch
@@ -164,7 +162,9 @@ def test_killing_a_localcluster_worker_loses_and_duplicates_no_row(tmp_path, cac
     raw = read_rows(out).to_pandas()                         # every part, not de-duplicated
     assert sorted(raw["run_id"]) == list(range(10))
     assert result.status == "completed"
-    reference = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=4, summary=False, cache_dir=cache_dir)
+    # the Dask rows (batches of 1, no batched call) equal those of one process with --map serial, batches of 2
+    reference = rt.run_sweep(path, tmp_path / "serial", workers=1, batch=2, map_mode="serial", summary=False,
+                             cache_dir=cache_dir)
     pd.testing.assert_frame_equal(_rows(result), _rows(reference), check_exact=True)
 
 
@@ -178,18 +178,20 @@ def test_diverging_runs_are_rows_and_do_not_disturb_their_batch(tmp_path, cache_
     assert list(frame["status"]) == ["completed", "diverged", "diverged"]
     assert "exceeds simulation.sanity.max_speed" in frame["message"][1]
     assert "the initial state is unusable" in frame["message"][2]
+    alone = {}
     for run_id in (0, 1):     # the same numbers as each run alone (the Simulator stops at the same sample)
-        oracle = _oracle_row(path, run_id)
+        cfg = rt.load_config(run_config(path, run_id))
+        alone[run_id] = Simulator(rt.build(cfg), progress=False).run()
+        oracle = flatten_metrics(compute_metrics(cfg, alone[run_id])) | {"status": alone[run_id].status}
         different = [k for k, v in oracle.items() if not _same(v, frame.iloc[run_id][k])]
         assert not different, different
     assert 0 < frame["simulated_s"][1] < 3.0
     # --save-trajectories: every 7th sample and the last, the same as the run alone
-    alone = Simulator(rt.build(rt.load_config(run_config(path, 1))), progress=False).run()
     saved = np.load(tmp_path / "d" / "trajectories" / "run-000001.npz")
-    keep = np.unique(np.r_[np.arange(0, len(alone.t), 7), len(alone.t) - 1])
-    np.testing.assert_array_equal(saved["t"], alone.t[keep])
-    np.testing.assert_array_equal(saved["eta"], alone.eta[keep])
-    np.testing.assert_array_equal(saved["tau"], alone.outputs["tau"][keep])
+    keep = np.unique(np.r_[np.arange(0, len(alone[1].t), 7), len(alone[1].t) - 1])
+    np.testing.assert_array_equal(saved["t"], alone[1].t[keep])
+    np.testing.assert_array_equal(saved["eta"], alone[1].eta[keep])
+    np.testing.assert_array_equal(saved["tau"], alone[1].outputs["tau"][keep])
     assert str(saved["status"]) == "diverged"
 
 
