@@ -14,7 +14,7 @@ side by side on the same (shared, noisy) machine.
 
 Variants (default: the five the targets need; ``--all`` adds the others):
 - ``compiled_only``: the floor: the batched compiled rollout alone (no checks, outputs or metrics),
-  on the first min(N, 300) runs in one process;
+  on the first min(N, 200) runs in one process;
 - ``compiled_only_x2``: two such processes at once: how much two cores of this machine give to
   compiled code at all (the ceiling of any pool-of-2 ratio);
 - ``batched_serial``: the engine in one process (``--workers 1 --map serial``, batches of 32);
@@ -57,7 +57,7 @@ TARGET_VARIANTS = ["compiled_only", "compiled_only_x2", "batched_serial", "pool"
 EXTRA_VARIANTS = ["simulator_loop", "rollout_loop", "batched_thread", "batched_openmp"]
 VARIANTS = TARGET_VARIANTS + EXTRA_VARIANTS
 BATCH = 32
-FLOOR_RUNS = 300          # runs of the floor variants (a rate: fewer runs suffice)
+FLOOR_RUNS = 200          # runs of the floor variants (a rate: fewer runs suffice)
 LOOP_RUNS = 100           # runs of the Simulator loop (slow)
 TEMPLATES = ROOT / "benchmarks/templates"
 

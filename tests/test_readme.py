@@ -45,7 +45,7 @@ SCRIPT_ONLY = {
     ".venv/bin/python benchmarks/energy.py [--quick]": "a benchmark (minutes)",
     ".venv/bin/regiontrack study energy [--quick]": "a 300-run study (minutes)",
     "regiontrack study energy": "a 300-run study (minutes)",
-    ".venv/bin/python benchmarks/sweep.py --n 50 --rounds 3": "a benchmark (minutes)",
+    ".venv/bin/python benchmarks/sweep.py [--quick]": "a benchmark (minutes)",
     ".venv/bin/python benchmarks/sweep.py --scale 10000": "a benchmark (minutes)",
     "python benchmarks/bluerov2.py": "a benchmark (minutes)",
     "regiontrack run configs/bluerov2_cube.yaml": "the tour's run path; compiles a 23-parameter model (~6 s)",
