@@ -118,6 +118,27 @@ def build_control_law(
     d_eta = eta - eta_o                     # eq. (5)
     d_eta_scaled = S @ d_eta
 
+    f, grad_f, potential, region_error = _region_error(regions, d_eta_scaled)
+    J = jacobian(eta)
+    J_inv = jacobian_inverse(eta)
+    reference_velocity, reference_acceleration, sliding = _reference_velocity(
+        J, J_inv, eta, v, t, eta_o_dot, S_inv, S_dot, d_eta, region_error, gains.alpha)
+    Yd, y0 = _regressor_at_reference(model, split, eta, v, reference_velocity, reference_acceleration)
+    tau, theta_hat_dot, blend, damping = _control_and_adaptation(
+        J, S, region_error, sliding, Yd, y0, theta_hat, gains, schedule, f, grad_f)
+
+    return ControlLaw(
+        t=t, eta=eta, v=v, theta_hat=theta_hat, eta_o=eta_o, eta_o_dot=eta_o_dot, S=S,
+        d_eta=d_eta, d_eta_scaled=d_eta_scaled, f=f, grad_f=grad_f, region_error=region_error,
+        potential=potential, reference_velocity=reference_velocity,
+        reference_acceleration=reference_acceleration, sliding=sliding, Yd=Yd, y0=y0,
+        tau=tau, theta_hat_dot=theta_hat_dot, blend=blend, damping=damping,
+    )
+
+
+def _region_error(regions: Sequence[Region], d_eta_scaled: ca.SX):
+    """(f, df/d dEtaS, P, dXi) at dEtaS: the stacked region functions (eq. 4), the potential (8)
+    and the region error dXi = (dP/d dEtaS)^T (eqs. 9-10), gradients by AD."""
     d = ca.SX.sym("dEtaS", 6)
     f_of_d = ca.vertcat(*[fi for region in regions for fi in region.functions(d)])
     kp = column([k for region in regions for k in region.gains()])
@@ -134,14 +155,21 @@ def build_control_law(
         active = ca.fmin(positive, limit)
         potential = 0.5 * ca.sum1(kp * (active**2 + 2 * limit * ca.fmax(0, f - limit)))
     region_error = grad_f.T @ (kp * active)                             # eq. (10)
+    return f, grad_f, potential, region_error
 
-    J = jacobian(eta)
-    J_inv = jacobian_inverse(eta)
+
+def _reference_velocity(J, J_inv, eta, v, t, eta_o_dot, S_inv, S_dot, d_eta, region_error, alpha):
+    """(v_r, v_r', s) of eqs. (11)-(13) with J = J(eta) of eq. (1); v_r' by AD in (t, eta) along eta' = J v."""
     reference_velocity = (J_inv @ (eta_o_dot - S_inv @ S_dot @ d_eta)
-                          - gains.alpha * J_inv @ S_inv @ region_error)  # (11)
+                          - alpha * J_inv @ S_inv @ region_error)  # (11)
     reference_acceleration = ca.jacobian(reference_velocity, eta) @ (J @ v) + ca.jacobian(reference_velocity, t)  # (12)
     sliding = v - reference_velocity                     # eq. (13)
+    return reference_velocity, reference_acceleration, sliding
 
+
+def _regressor_at_reference(model: VehicleModel, split: ParameterSplit, eta, v, reference_velocity,
+                            reference_acceleration):
+    """(Yd, y0) of eq. (16) at v_r, v_r': Yd theta_d + y0 = M v_r' + C(v) v_r + D(v) v_r + g(eta)."""
     vr_sym = ca.SX.sym("vr", 6)
     ar_sym = ca.SX.sym("vr_dot", 6)
     Yd_sym, y0_sym = regressor(model.inverse_dynamics(split.full, eta, v, vr_sym, ar_sym), split)
@@ -149,7 +177,13 @@ def build_control_law(
     # coordinates (e.g. a cylinder only, eta_o angles constant), and substitute needs equal sparsity
     Yd, y0 = ca.substitute([Yd_sym, y0_sym], [vr_sym, ar_sym],
                            [ca.densify(reference_velocity), ca.densify(reference_acceleration)])
+    return Yd, y0
 
+
+def _control_and_adaptation(J, S, region_error, sliding, Yd, y0, theta_hat, gains: Gains,
+                            schedule: DampingSchedule | None, f, grad_f):
+    """(tau, theta_hat', blend, damping force) of eqs. (17)-(18); with a damping schedule Kv(eta, t)
+    in place of the constant Kv (blend and damping are None without one)."""
     Kv = gains.Kv if isinstance(gains.Kv, ca.SX) else ca.DM(gains.Kv)   # SX: runtime parameters
     Ld = gains.Ld if isinstance(gains.Ld, ca.SX) else ca.DM(gains.Ld)
     blend = damping = None
@@ -159,11 +193,4 @@ def build_control_law(
         blend, damping = schedule.damping(gains.Kv, sliding, f, grad_f @ S)
         tau = -J.T @ S.T @ region_error - damping + Yd @ theta_hat + y0      # eq. (17) with Kv(eta, t)
     theta_hat_dot = -Ld @ Yd.T @ sliding                                    # eq. (18)
-
-    return ControlLaw(
-        t=t, eta=eta, v=v, theta_hat=theta_hat, eta_o=eta_o, eta_o_dot=eta_o_dot, S=S,
-        d_eta=d_eta, d_eta_scaled=d_eta_scaled, f=f, grad_f=grad_f, region_error=region_error,
-        potential=potential, reference_velocity=reference_velocity,
-        reference_acceleration=reference_acceleration, sliding=sliding, Yd=Yd, y0=y0,
-        tau=tau, theta_hat_dot=theta_hat_dot, blend=blend, damping=damping,
-    )
+    return tau, theta_hat_dot, blend, damping

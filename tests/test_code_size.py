@@ -24,7 +24,6 @@ ALLOWLIST = {
     "regiontrack/system.py:build",                          # issue10e
     "regiontrack/cli.py:_parser",                           # issue10e
     "regiontrack/cli.py:_dispatch",                         # issue10e
-    "regiontrack/controller.py:build_control_law",          # issue10e
     "regiontrack/plotting/animation.py:animate",            # issue10e
     "scripts/fuzz_configs.py:mutate",                       # issue10e
 }
