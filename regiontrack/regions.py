@@ -30,6 +30,7 @@ __all__ = [
     "Intersection",
     "REGION_CLASSES",
     "ShrinkError",
+    "interior_point",
     "unit_of",
 ]
 
@@ -385,6 +386,34 @@ class Intersection(Region):
             except ShrinkError as exc:
                 raise ShrinkError(f".regions[{j}]{exc.where}", str(exc)) from None
         return Intersection(parts)
+
+
+def interior_point(regions: Sequence[Region]) -> np.ndarray | None:
+    """A dEtaS strictly inside every function of ``regions`` (all f_i < 0), or None: the
+    minimum over d of max_i f_i(d), as min gamma s.t. f_i(d) <= gamma (SLSQP on the epigraph)."""
+    from scipy.optimize import minimize
+
+    d = ca.SX.sym("d", 6)
+    f = ca.vertcat(*[fi for r in regions for fi in r.functions(d)])
+    f_fn = ca.Function("f", [d], [f, ca.jacobian(f, d)])
+    n = f.numel()
+
+    def objective(z):
+        return z[6], np.r_[np.zeros(6), 1.0]
+
+    def constraint(z):  # gamma - f_i(d) >= 0
+        return z[6] - np.array(f_fn(z[:6])[0]).ravel()
+
+    def constraint_jac(z):
+        J = np.array(f_fn(z[:6])[1])
+        return np.hstack([-J, np.ones((n, 1))])
+
+    z0 = np.r_[np.zeros(6), float(np.max(np.array(f_fn(np.zeros(6))[0]))) + 1.0]
+    result = minimize(objective, z0, jac=True, method="SLSQP",
+                      constraints=[{"type": "ineq", "fun": constraint, "jac": constraint_jac}],
+                      bounds=[(-1e3, 1e3)] * 6 + [(None, None)], options={"maxiter": 200})
+    values = np.array(f_fn(result.x[:6])[0]).ravel()
+    return result.x[:6] if np.all(values < 0) else None
 
 
 def _with_limit(region: Region, limit: float) -> Region:

@@ -26,6 +26,7 @@ from .kinematics import pitch_singularity_margin
 from .lyapunov import lyapunov_function
 from .model import VehicleModel
 from .parameters import NonlinearParametrizationError, ParameterSplit, split_parameters
+from .parameters import regressor as make_regressor
 from .parametric import ParameterLayout, column, is_symbolic, symbolize
 from .plant import build_plant
 from .reference import reference_expressions
@@ -34,33 +35,6 @@ from .state import StateLayout
 from .thrusters import ThrusterModel
 
 __all__ = ["System", "build"]
-
-def _interior_point(regions: list[rg.Region]) -> np.ndarray | None:
-    """A point strictly inside all region functions, or None (epigraph search)."""
-    from scipy.optimize import minimize
-
-    d = ca.SX.sym("d", 6)
-    f = ca.vertcat(*[fi for r in regions for fi in r.functions(d)])
-    f_fn = ca.Function("f", [d], [f, ca.jacobian(f, d)])
-    n = f.numel()
-
-    def objective(z):
-        return z[6], np.r_[np.zeros(6), 1.0]
-
-    def constraint(z):  # gamma - f_i(d) >= 0
-        return z[6] - np.array(f_fn(z[:6])[0]).ravel()
-
-    def constraint_jac(z):
-        J = np.array(f_fn(z[:6])[1])
-        return np.hstack([-J, np.ones((n, 1))])
-
-    z0 = np.r_[np.zeros(6), float(np.max(np.array(f_fn(np.zeros(6))[0]))) + 1.0]
-    result = minimize(objective, z0, jac=True, method="SLSQP",
-                      constraints=[{"type": "ineq", "fun": constraint, "jac": constraint_jac}],
-                      bounds=[(-1e3, 1e3)] * 6 + [(None, None)], options={"maxiter": 200})
-    values = np.array(f_fn(result.x[:6])[0]).ravel()
-    return result.x[:6] if np.all(values < 0) else None
-
 
 @dataclass
 class System:
@@ -207,6 +181,11 @@ def _gain_vector(gain, n: int) -> np.ndarray | list:
 def build(cfg) -> System:
     """Build the symbolic closed loop of a config (a path, a dict or a :class:`Config`).
 
+    The steps, in the order the expressions are made (the generated C follows that order):
+    the vehicle and its parameter split, the regions, the law (eqs. 5, 8-18), then the named
+    Functions of the model, the closed loop (eq. 19), the theorem (eqs. 20, 22), x(0) and the
+    task region.
+
     Raises
     ------
     ConfigError
@@ -218,39 +197,92 @@ def build(cfg) -> System:
     cfg = load_config(cfg)
     # scfg: cfg with the runtime parameters (if any) as entries of the symbol p
     scfg, layout, p = symbolize(cfg)
+    vehicle = _vehicle(cfg, scfg)
+    task_regions, regions, numeric_regions = _law_regions(cfg, scfg, layout.size > 0)
+    t = ca.SX.sym("t")
+    eta_o, S = reference_expressions(scfg.reference, t)
+    gains, law, theta_hat0 = _law(cfg, scfg, vehicle, regions, eta_o, S, t)
+
+    def function(name, inputs, outputs, names_in, names_out):
+        """A Function that, with runtime parameters, takes p as its last input."""
+        if layout.size:
+            inputs, names_in = [*inputs, p], [*names_in, "p"]
+        return ca.Function(name, inputs, outputs, names_in, names_out)
+
+    dynamics, regressor = _model_functions(function, vehicle, law)
+    loop = _closed_loop(function, cfg, vehicle, law)
+    lyapunov, lyapunov_terms, monitor = _lyapunov_functions(function, vehicle, law, gains, loop)
+    x0, initial_state = _initial_state(cfg, scfg, vehicle, theta_hat0, loop, p if layout.size else None)
+    task_region = _task_region(function, cfg, law, task_regions, S)
+    return System(
+        config=cfg, model=vehicle.model, regions=regions, split=vehicle.split, law=law, gains=gains,
+        dynamics=dynamics, regressor=regressor, controller=loop.controller, closed_loop=loop.closed_loop,
+        lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
+        build_seconds=time.perf_counter() - start,
+        region_gains=np.array([k for r in numeric_regions for k in r.gains()]),
+        task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=loop.plant_outputs,
+        thrusters=loop.plant.thrusters, current=loop.plant.current_model, n_extra=loop.plant.n_extra + loop.n_state,
+        extra_state_names=loop.plant.extra_names + [f"controller_state[{j}]" for j in range(loop.n_state)],
+        n_controller_states=loop.n_state, parameter_layout=layout, p=p, initial_state=initial_state,
+    )
+
+
+#: the controller types whose law acts on the regions shrunk to their centres
+_POINT_TYPES = ("point", "smc", "stsmc")
+
+
+@dataclass(frozen=True)
+class _Vehicle:
+    """The model and its parameter split; the true parameters (NumPy, or SX of runtime parameters)."""
+
+    model: VehicleModel
+    split: ParameterSplit
+    p_true: Any           # all parameters of the model, for the plant
+    theta_true: Any       # the adapted ones, for V of eq. (20)
+    symbolic: bool        # some vehicle parameters are runtime parameters
+
+
+def _vehicle(cfg: Config, scfg: Config) -> _Vehicle:
+    """The vehicle model of eq. (2) and the split of eq. (3) into adapted and known parameters."""
     model = VehicleModel(cfg.vehicle.parameters, cfg.vehicle.structure.model_dump())
     try:
         split = split_parameters(model, cfg.adaptation.parameters)
     except ValueError as exc:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
     values = [scfg.vehicle.parameters[n] for n in model.parameter_names]
-    vehicle_symbolic = any(is_symbolic(v) for v in values)
-    if vehicle_symbolic:   # the plant's values and the model's known part are runtime parameters
-        p_true = column(values)
-        split = dataclasses.replace(split, full=ca.vertcat(*[
-            split.theta[split.names.index(n)] if n in split.names else v
-            for n, v in zip(model.parameter_names, values)]))
-        theta_true = column([scfg.vehicle.parameters[n] for n in split.names]) if split.names else ca.DM(0, 1)
-    else:
-        p_true = ca.DM(model.parameter_values)
-        theta_true = ca.DM(split.true_values)
+    if not any(is_symbolic(v) for v in values):
+        return _Vehicle(model, split, ca.DM(model.parameter_values), ca.DM(split.true_values), False)
+    # the plant's values and the model's known part are runtime parameters
+    p_true = column(values)
+    split = dataclasses.replace(split, full=ca.vertcat(*[
+        split.theta[split.names.index(n)] if n in split.names else v
+        for n, v in zip(model.parameter_names, values)]))
+    theta_true = column([scfg.vehicle.parameters[n] for n in split.names]) if split.names else ca.DM(0, 1)
+    return _Vehicle(model, split, p_true, theta_true, True)
+
+
+def _law_regions(cfg: Config, scfg: Config, parametric: bool):
+    """(the config's regions, the law's regions, the law's regions at numbers): the law's are the
+    task's, or for the point-type controllers the task's shrunk to their centres (eq. 4)."""
     task_regions = [r.to_region() for r in scfg.regions]
-    if cfg.controller.type in ("point", "smc", "stsmc"):   # the same law on regions shrunk to their centres
+    if cfg.controller.type in _POINT_TYPES:   # the same law on regions shrunk to their centres
         regions = point_regions(cfg)
         numeric_regions = regions
     else:
         regions = task_regions
-        numeric_regions = [r.to_region() for r in cfg.regions] if layout.size else regions
-    if _interior_point(numeric_regions) is None:
+        numeric_regions = [r.to_region() for r in cfg.regions] if parametric else regions
+    if rg.interior_point(numeric_regions) is None:
         raise ConfigError([("regions", "the regions have no common interior: no point satisfies all "
                                        "f_i < 0 at once (check centers, widths and half-spaces)")])
+    return task_regions, regions, numeric_regions
 
-    t = ca.SX.sym("t")
-    eta_o, S = reference_expressions(scfg.reference, t)
-    n_theta = len(split.names)
+
+def _law(cfg: Config, scfg: Config, vehicle: _Vehicle, regions, eta_o, S, t):
+    """(gains, the law of eqs. (5), (8)-(18) or a baseline on it, theta_hat(0))."""
+    model, split = vehicle.model, vehicle.split
     gains = Gains(
         Kv=_diagonal(scfg.controller.Kv),
-        Ld=_diagonal(_gain_vector(scfg.adaptation.gain, n_theta)),
+        Ld=_diagonal(_gain_vector(scfg.adaptation.gain, len(split.names))),
         alpha=scfg.controller.alpha if is_symbolic(scfg.controller.alpha) else float(scfg.controller.alpha),
     )
     try:
@@ -259,94 +291,112 @@ def build(cfg) -> System:
         raise ConfigError([("adaptation.parameters", str(exc))]) from None
     if cfg.controller.type == "pd":
         Kd = scfg.controller.Kd if scfg.controller.Kd is not None else scfg.controller.Kv
-        law = pd_gravity_law(law, model, p_true if vehicle_symbolic else model.parameter_values,
+        law = pd_gravity_law(law, model, vehicle.p_true if vehicle.symbolic else model.parameter_values,
                              scfg.controller.Kp, Kd)
     if cfg.controller.type in ("smc", "stsmc"):
         sm = cfg.controller.sliding_mode
+        if sm is None:   # the schema requires it; a Config built around the schema may not
+            raise ConfigError([("controller.sliding_mode", f"controller.type {cfg.controller.type} needs it")])
         law = sliding_mode_law(law, split.true_values, cfg.controller.type, cfg.controller.Kv, sm.gain, sm.layer,
                                sm.integral_gain)
     theta_hat0 = _initial_estimate(cfg, split)
-    law = _robust_adaptation(cfg, law, split, gains, theta_hat0)
+    return gains, _robust_adaptation(cfg, law, split, gains, theta_hat0), theta_hat0
 
-    # with runtime parameters every Function takes p as its last input
-    def function(name, inputs, outputs, names_in, names_out):
-        if layout.size:
-            inputs, names_in = [*inputs, p], [*names_in, "p"]
-        return ca.Function(name, inputs, outputs, names_in, names_out)
 
-    eta, v, theta_hat = law.eta, law.v, law.theta_hat
+def _model_functions(function, vehicle: _Vehicle, law: ControlLaw):
+    """``dynamics`` (eqs. 1-2 at any theta) and ``regressor`` (eq. 16)."""
+    model, split = vehicle.model, vehicle.split
+    eta, v = law.eta, law.v
     tau_sym = ca.SX.sym("tau", 6)
     eta_dot_plant, v_dot_plant = model.forward_dynamics(split.full, eta, v, tau_sym)
     dynamics = function("dynamics", [eta, v, tau_sym, split.theta], [eta_dot_plant, v_dot_plant],
                         ["eta", "v", "tau", "theta"], ["eta_dot", "v_dot"])
-
     vr_sym, ar_sym = ca.SX.sym("vr", 6), ca.SX.sym("vr_dot", 6)
-    from .parameters import regressor as make_regressor
     Yd_sym, y0_sym = make_regressor(model.inverse_dynamics(split.full, eta, v, vr_sym, ar_sym), split)
     regressor = function("regressor", [eta, v, vr_sym, ar_sym], [Yd_sym, y0_sym],
                          ["eta", "v", "vr", "vr_dot"], ["Yd", "y0"])
+    return dynamics, regressor
 
+
+@dataclass(frozen=True)
+class _Loop:
+    """The controller and closed-loop Functions, the plant and the state x they share."""
+
+    controller: ca.Function
+    closed_loop: ca.Function
+    plant_outputs: ca.Function | None
+    plant: Any            # plant.Plant
+    x: ca.SX
+    n_state: int          # controller states at the end of x
+
+
+def _closed_loop(function, cfg: Config, vehicle: _Vehicle, law: ControlLaw) -> _Loop:
+    """``controller`` (the law) and ``closed_loop`` (eq. 19: the plant with the true parameters,
+    driven by the controller), and ``plant_outputs`` where the plant has a current or thrusters."""
+    eta, v, theta_hat = law.eta, law.v, law.theta_hat
     state: list[ca.SX] = [] if law.state is None else [law.state]
     controller = function(
-        "controller", [t, eta, v, theta_hat] + state,
+        "controller", [law.t, eta, v, theta_hat] + state,
         [law.tau, law.theta_hat_dot, law.sliding, law.reference_velocity, law.reference_acceleration,
          law.region_error, law.f, law.eta_o, law.potential],
         ["t", "eta", "v", "theta_hat"] + ["controller_state"] * len(state),
         ["tau", "theta_hat_dot", "s", "vr", "vr_dot", "dxi", "f", "eta_o", "P"],
     )
-
-    # the plant with the true parameters, driven by the controller (state x = [eta; v; theta_hat],
-    # then the thrusts when they lag); without plant options this is exactly the paper's plant
-    plant = build_plant(cfg, model, p_true, t, eta, v, law.tau)
+    # state x = [eta; v; theta_hat], then the thrusts when they lag, then the controller's states;
+    # without plant options this is exactly the paper's plant
+    plant = build_plant(cfg, vehicle.model, vehicle.p_true, law.t, eta, v, law.tau)
     x = ca.vertcat(eta, v, theta_hat, plant.extra, *state)
     x_dot = ca.vertcat(plant.eta_dot, plant.v_dot, law.theta_hat_dot, plant.extra_dot,
                        *([law.state_dot] if state and law.state_dot is not None else []))
-    closed_loop = function("closed_loop", [t, x], [x_dot], ["t", "x"], ["x_dot"])
+    closed_loop = function("closed_loop", [law.t, x], [x_dot], ["t", "x"], ["x_dot"])
     plant_outputs = None
     if plant.extended:
         plant_outputs = function(
-            "plant_outputs", [t, x], [plant.tau_applied, plant.thrust, plant.thrust_demand, plant.current],
+            "plant_outputs", [law.t, x], [plant.tau_applied, plant.thrust, plant.thrust_demand, plant.current],
             ["t", "x"], ["tau_applied", "thrust", "thrust_demand", "current"])
+    return _Loop(controller, closed_loop, plant_outputs, plant, x, state[0].numel() if state else 0)
 
-    # eq. (20) with the true M and theta_d, and the right side of eq. (22)
-    V = lyapunov_function(law, gains, model.mass_matrix(p_true), model.damping_matrix(p_true, v), theta_true)
+
+def _lyapunov_functions(function, vehicle: _Vehicle, law: ControlLaw, gains: Gains, loop: _Loop):
+    """``lyapunov`` (eq. 20 with the true M and theta_d, and the right side of eq. 22),
+    ``lyapunov_terms`` and ``monitor`` (pitch margin, region gradients)."""
+    model, p_true, t, x = vehicle.model, vehicle.p_true, law.t, loop.x
+    V = lyapunov_function(law, gains, model.mass_matrix(p_true), model.damping_matrix(p_true, law.v),
+                          vehicle.theta_true)
     lyapunov = function("lyapunov", [t, x], [V.V, V.V_dot_bound], ["t", "x"], ["V", "V_dot_bound"])
     lyapunov_terms = function("lyapunov_terms", [t, x], [V.kinetic, V.potential, V.parameter],
                               ["t", "x"], ["V_kinetic", "V_potential", "V_parameter"])
-    monitor = function("monitor", [t, x], [pitch_singularity_margin(eta), law.grad_f],
+    monitor = function("monitor", [t, x], [pitch_singularity_margin(law.eta), law.grad_f],
                        ["t", "x"], ["pitch_margin", "grad_f"])
+    return lyapunov, lyapunov_terms, monitor
 
-    eta0 = cfg.initial_state.eta_values()
-    n_state = state[0].numel() if state else 0
-    x0 = np.concatenate([eta0, np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
-                         np.zeros(plant.n_extra),             # thrusters start at rest
-                         np.zeros(n_state)])                  # controller states (z(0) = 0)
-    initial_state = None
-    if layout.size:   # x(0) as a function of p: the initial state, theta_hat(0) and theta_d may be marked
-        x0_sym = ca.vertcat(*[parse_expression(e, {}) for e in scfg.initial_state.eta],
-                            *[ca.SX(e) for e in scfg.initial_state.v],
-                            _initial_estimate(scfg, split, theta_true), ca.SX.zeros(plant.n_extra + n_state))
-        initial_state = ca.Function("initial_state", [p], [x0_sym], ["p"], ["x0"])
 
-    if cfg.controller.type in ("point", "smc", "stsmc"):
+def _initial_state(cfg: Config, scfg: Config, vehicle: _Vehicle, theta_hat0: np.ndarray, loop: _Loop, p):
+    """x(0) of the config, and with runtime parameters ``p`` the Function p -> x(0) (the initial
+    state, theta_hat(0) and theta_d may be marked)."""
+    n_extra = loop.plant.n_extra
+    x0 = np.concatenate([cfg.initial_state.eta_values(), np.asarray(cfg.initial_state.v, dtype=float), theta_hat0,
+                         np.zeros(n_extra),                   # thrusters start at rest
+                         np.zeros(loop.n_state)])             # controller states (z(0) = 0)
+    if p is None:
+        return x0, None
+    x0_sym = ca.vertcat(*[parse_expression(e, {}) for e in scfg.initial_state.eta],
+                        *[ca.SX(e) for e in scfg.initial_state.v],
+                        _initial_estimate(scfg, vehicle.split, vehicle.theta_true),
+                        ca.SX.zeros(n_extra + loop.n_state))
+    return x0, ca.Function("initial_state", [p], [x0_sym], ["p"], ["x0"])
+
+
+def _task_region(function, cfg: Config, law: ControlLaw, task_regions: list[rg.Region], S):
+    """``task_region``: the config's own regions at eta (for the point-type controllers the law's
+    f is the shrunk regions'), and |df/d eta| = |(df_i/d dEtaS) S|, for "within tol of the
+    boundary" in world units (m, rad)."""
+    if cfg.controller.type in _POINT_TYPES:
         f_task, grad_task = _region_functions(task_regions, S @ law.d_eta)
     else:
         f_task, grad_task = law.f, law.grad_f
-    # |df/d eta| = |(df_i/d dEtaS) S|: "within tol of the boundary" in world units (m, rad)
-    task_region = function("task_region", [t, eta], [f_task, ca.sqrt(ca.sum2((grad_task @ S)**2))],
-                           ["t", "eta"], ["f", "grad_norm"])
-
-    return System(
-        config=cfg, model=model, regions=regions, split=split, law=law, gains=gains,
-        dynamics=dynamics, regressor=regressor, controller=controller, closed_loop=closed_loop,
-        lyapunov=lyapunov, monitor=monitor, x0=x0, theta_hat0=theta_hat0,
-        build_seconds=time.perf_counter() - start,
-        region_gains=np.array([k for r in numeric_regions for k in r.gains()]),
-        task_region=task_region, lyapunov_terms=lyapunov_terms, plant_outputs=plant_outputs, thrusters=plant.thrusters,
-        current=plant.current_model, n_extra=plant.n_extra + n_state,
-        extra_state_names=plant.extra_names + [f"controller_state[{j}]" for j in range(n_state)],
-        n_controller_states=n_state, parameter_layout=layout, p=p, initial_state=initial_state,
-    )
+    return function("task_region", [law.t, law.eta], [f_task, ca.sqrt(ca.sum2((grad_task @ S)**2))],
+                    ["t", "eta"], ["f", "grad_norm"])
 
 
 def _damping_schedule(cfg: Config, regions: list[rg.Region]) -> DampingSchedule | None:
@@ -373,7 +423,7 @@ def _fix_last_input(function: ca.Function, p: np.ndarray) -> ca.Function:
 
 def build_numeric_parts(cfg: Config, model: VehicleModel, split: ParameterSplit) -> dict:
     """The numeric System fields of a config (regions for the limits and gains, true theta)."""
-    shrunk = cfg.controller.type in ("point", "smc", "stsmc")
+    shrunk = cfg.controller.type in _POINT_TYPES
     regions = point_regions(cfg) if shrunk else [r.to_region() for r in cfg.regions]
     true_values = np.array([cfg.vehicle.parameters[n] for n in split.names], dtype=float)
     return {"regions": regions, "region_gains": np.array([k for r in regions for k in r.gains()]),
