@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .config import ConfigError, load_config
 
@@ -44,7 +47,12 @@ def _parser() -> argparse.ArgumentParser:
         epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"regiontrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for command in COMMANDS.values():
+        command.add_parser(sub)
+    return parser
 
+
+def _add_run(sub) -> None:
     run = sub.add_parser("run", help="simulate a config; write results, metrics and figures",
                          description="Simulate CONFIG and write results.npz, metrics.json, "
                                      "config.resolved.yaml and PNG figures to --out.")
@@ -67,6 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--compress", action="store_true",
                      help="deflate results.npz (~20%% smaller, ~15x slower to write)")
 
+
+def _add_plot(sub) -> None:
     plot = sub.add_parser("plot", help="re-render the figures of a saved run (no re-run)",
                           description="Render the figures (and optionally an animation) of the run saved in DIR "
                                       "(results.npz and config.resolved.yaml) into DIR, without re-running it.")
@@ -85,13 +95,19 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("--fps", type=float, default=10.0, help="animation frames per simulated second (default 10)")
     plot.add_argument("--out", help="folder for the figures (default: DIR)")
 
-    val = sub.add_parser("validate", help="check a config or a sweep file and report every problem at once")
-    val.add_argument("config")
 
-    from .sweep.cli import add_parser as sweep_options
+def _add_validate(sub) -> None:
+    sub.add_parser("validate", help="check a config or a sweep file and report every problem at once"
+                   ).add_argument("config")
 
-    sweep_options(sub)
 
+def _add_sweep(sub) -> None:
+    from .sweep.cli import add_parser
+
+    add_parser(sub)
+
+
+def _add_cache(sub) -> None:
     cache = sub.add_parser("cache", help="show or prune the compiled-C cache",
                            description="The compiled-C cache (content-hashed; default ~/.cache/regiontrack or "
                                        "$REGIONTRACK_CACHE).")
@@ -101,25 +117,31 @@ def _parser() -> argparse.ArgumentParser:
                        help="prune: remove entries unused for more than DAYS days (default 30)")
     cache.add_argument("--all", action="store_true", help="prune: remove every entry")
 
-    gen = sub.add_parser("codegen", help="export a standalone C controller for embedded targets")
-    from .export import build_parser as embedded_options
 
-    embedded_options(gen)
+def _add_codegen(sub) -> None:
+    from .export import build_parser
+
+    build_parser(sub.add_parser("codegen", help="export a standalone C controller for embedded targets"))
+
+
+def _add_study(sub) -> None:
+    from .study.energy import build_parser
 
     study = sub.add_parser("study", help="run a study and write its report (energy)",
                            description="Studies that run many simulations and write a report to benchmarks/results.")
     studies = study.add_subparsers(dest="study", metavar="STUDY")
-    from .study.energy import build_parser as energy_options
-
-    energy_options(studies.add_parser(
+    build_parser(studies.add_parser(
         "energy", help="does region tracking save energy? (region, scheduled damping, point, PD+g, SMC, STSMC)",
         description="Region tracking (paper law and scheduled damping) against adaptive point tracking, PD + g, "
                     "SMC and super-twisting SMC in currents of 0-0.3 m/s; writes energy.md, energy.csv, "
                     "energy_summary.json and figures."))
-    pil = sub.add_parser("pil", help="processor-in-the-loop: the exported controller on the emulated Cortex-M4F")
-    from .export.pil import build_parser as pil_options
-    pil_options(pil)
-    return parser
+
+
+def _add_pil(sub) -> None:
+    from .export.pil import build_parser
+
+    build_parser(sub.add_parser("pil", help="processor-in-the-loop: the exported controller on the emulated "
+                                            "Cortex-M4F"))
 
 
 def _report_config_error(exc: ConfigError, path: str | None) -> int:
@@ -258,89 +280,120 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(getattr(signal, name), handler)
 
 
+def _validate(args) -> int:
+    from .sweep import is_sweep_file
+
+    if is_sweep_file(args.config):
+        from .sweep.cli import validate
+
+        return validate(args.config)
+    config = load_config(args.config)
+    from .diagnosis import plausibility_warnings, run_size_warnings
+    from .system import build
+
+    system = build(config)  # the checks that need the expressions (linearity, region interior)
+    for warning in plausibility_warnings(system):
+        print(f"warning: {args.config}: {warning}", file=sys.stderr)
+    if config.fleet is not None:   # a run would integrate the group
+        from .fleet import build_fleet, packing_warnings
+
+        group = build_fleet(config)
+        for warning in packing_warnings(config):
+            print(f"warning: {warning}", file=sys.stderr)
+        size_warnings = run_size_warnings(config, group)
+    else:
+        size_warnings = run_size_warnings(config, system)
+    for warning in size_warnings:
+        print(f"warning: {args.config}: {warning}", file=sys.stderr)
+    print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
+          f"integrator {config.simulation.integrator})")
+    return 0
+
+
+def _run(args) -> int:
+    from .experiment import run_experiment
+
+    overrides = list(args.overrides) + ([f"simulation.duration={args.duration!r}"]
+                                        if args.duration is not None else [])
+    config = load_config(args.config, overrides)
+    out = Path(args.out) if args.out else Path("results") / config.name
+    result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
+                            cache_dir=args.cache_dir, progress=False if args.quiet else None,
+                            fast_build=args.fast_build, compress=args.compress, overrides=overrides,
+                            warn=lambda text: print(f"warning: {args.config}: {text}", file=sys.stderr))
+    if result.integrator_note:
+        print(f"note: {result.integrator_note}", file=sys.stderr)
+    if args.animate and len(result.results.t) > 1:
+        from .plotting import animate
+
+        result.figures += animate(result.results, out, progress=False if args.quiet else None)
+    if not args.quiet:
+        print(_summary(result.metrics))
+        print(f"wrote {out}/results.npz, metrics.json, config.resolved.yaml"
+              + (f" and {len(result.figures)} figures" if result.figures else ""))
+    status = result.results.status
+    if status != "completed":
+        print(f"{status}: {result.results.message}", file=sys.stderr)
+        return 130 if status == "interrupted" else 1
+    return 0
+
+
+def _sweep(args) -> int:
+    from .sweep.cli import run_args
+
+    return run_args(args)
+
+
+def _study(args) -> int:
+    if args.study is None:
+        print("error: name a study: regiontrack study energy [--quick]", file=sys.stderr)
+        return 2
+    from .study.energy import main as energy_main
+
+    return energy_main(args=args)
+
+
+def _codegen(args) -> int:
+    from .export import run_args
+
+    return run_args(args)
+
+
+def _pil(args) -> int:
+    from .export.pil import run_args
+
+    return run_args(args)
+
+
+@dataclass(frozen=True)
+class Command:
+    """A subcommand: how its arguments are added to the parser and what runs it (-> exit status)."""
+
+    add_parser: Callable[[Any], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+#: the subcommands, in the order ``regiontrack --help`` lists them
+COMMANDS: dict[str, Command] = {
+    "run": Command(_add_run, _run),
+    "plot": Command(_add_plot, _plot),
+    "validate": Command(_add_validate, _validate),
+    "sweep": Command(_add_sweep, _sweep),
+    "cache": Command(_add_cache, _cache),
+    "codegen": Command(_add_codegen, _codegen),
+    "study": Command(_add_study, _study),
+    "pil": Command(_add_pil, _pil),
+}
+
+
 def _dispatch(args, parser) -> int:
+    """Run the subcommand; every failure becomes a message and a documented exit status."""
     import errno
 
     from .compiled import CompilationError, EnvironmentProblem
 
     try:
-        if args.command == "cache":
-            return _cache(args)
-        if args.command == "validate":
-            from .sweep import is_sweep_file
-
-            if is_sweep_file(args.config):
-                from .sweep.cli import validate
-
-                return validate(args.config)
-            config = load_config(args.config)
-            from .diagnosis import plausibility_warnings, run_size_warnings
-            from .system import build
-
-            system = build(config)  # the checks that need the expressions (linearity, region interior)
-            for warning in plausibility_warnings(system):
-                print(f"warning: {args.config}: {warning}", file=sys.stderr)
-            if config.fleet is not None:   # a run would integrate the group
-                from .fleet import build_fleet, packing_warnings
-
-                group = build_fleet(config)
-                for warning in packing_warnings(config):
-                    print(f"warning: {warning}", file=sys.stderr)
-                size_warnings = run_size_warnings(config, group)
-            else:
-                size_warnings = run_size_warnings(config, system)
-            for warning in size_warnings:
-                print(f"warning: {args.config}: {warning}", file=sys.stderr)
-            print(f"{args.config}: ok ({config.name}, {len(config.regions)} region entries, "
-                  f"integrator {config.simulation.integrator})")
-            return 0
-        if args.command == "run":
-            from .experiment import run_experiment
-
-            overrides = list(args.overrides) + ([f"simulation.duration={args.duration!r}"]
-                                                if args.duration is not None else [])
-            config = load_config(args.config, overrides)
-            out = Path(args.out) if args.out else Path("results") / config.name
-            result = run_experiment(config, out, plots=not args.no_plots, pdf=args.pdf,
-                                    cache_dir=args.cache_dir, progress=False if args.quiet else None,
-                                    fast_build=args.fast_build, compress=args.compress, overrides=overrides,
-                                    warn=lambda text: print(f"warning: {args.config}: {text}", file=sys.stderr))
-            if result.integrator_note:
-                print(f"note: {result.integrator_note}", file=sys.stderr)
-            if args.animate and len(result.results.t) > 1:
-                from .plotting import animate
-
-                result.figures += animate(result.results, out, progress=False if args.quiet else None)
-            if not args.quiet:
-                print(_summary(result.metrics))
-                print(f"wrote {out}/results.npz, metrics.json, config.resolved.yaml"
-                      + (f" and {len(result.figures)} figures" if result.figures else ""))
-            status = result.results.status
-            if status != "completed":
-                print(f"{status}: {result.results.message}", file=sys.stderr)
-                return 130 if status == "interrupted" else 1
-            return 0
-        if args.command == "sweep":
-            from .sweep.cli import run_args
-
-            return run_args(args)
-        if args.command == "study":
-            if args.study is None:
-                print("error: name a study: regiontrack study energy [--quick]", file=sys.stderr)
-                return 2
-            from .study.energy import main as energy_main
-
-            return energy_main(args=args)
-        if args.command == "plot":
-            return _plot(args)
-        if args.command == "codegen":
-            from .export import run_args
-
-            return run_args(args)
-        if args.command == "pil":
-            from .export.pil import run_args as run_pil_args
-
-            return run_pil_args(args)
+        return COMMANDS[args.command].run(args)
     except ConfigError as exc:
         return _report_config_error(exc, getattr(args, "config", None))
     except (EnvironmentProblem, CompilationError) as exc:
@@ -360,4 +413,3 @@ def _dispatch(args, parser) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    return 2
