@@ -123,102 +123,140 @@ def mutate(cfg: dict, rng: random.Random) -> tuple[dict, str]:
     """One random mutation of ``cfg`` (in place); returns the config and a description."""
     paths = [p for p, _ in _paths(cfg) if p]
     path = rng.choice(paths)
-    where = ".".join(map(str, path))
-    value = _get(cfg, path)
-    kind = rng.choice(["extreme", "strange", "expression", "length", "delete", "unknown", "nest", "name",
-                       "swap_type", "key_unicode", "simulation", "region_size", "parameter", "empty_list"])
-    if kind == "extreme":
-        new = rng.choice(EXTREME_NUMBERS)
-        _set(cfg, path, new)
-        return cfg, f"{where} = {new!r}"
-    if kind == "strange":
-        new = rng.choice(STRANGE_VALUES)
-        _set(cfg, path, new)
-        return cfg, f"{where} = {str(new)[:40]!r}"
-    if kind == "expression":
-        ref = cfg.setdefault("reference", {})
-        key = rng.choice(["eta_o", "scaling"])
-        entries = ref.get(key) if isinstance(ref, dict) else None
-        expr = rng.choice(HOSTILE_EXPRESSIONS)
-        if isinstance(entries, list) and entries and not isinstance(entries[0], list):
-            i = rng.randrange(len(entries))
-            entries[i] = expr
-            return cfg, f"reference.{key}[{i}] = {expr[:40]!r}"
-        _set(cfg, path, expr)
-        return cfg, f"{where} = {expr[:40]!r}"
-    if kind == "length":
-        if isinstance(value, list):
-            if value and rng.random() < 0.5:
-                value.pop(rng.randrange(len(value)))
-            else:
-                value.extend(copy.deepcopy(value[:1]) * rng.choice([1, 5]) if value else [1])
-            return cfg, f"{where}: length now {len(value)}"
-        _set(cfg, path, [value] * rng.choice([0, 2, 7]))
-        return cfg, f"{where} = list of copies"
-    if kind == "delete":
-        _delete(cfg, path)
-        return cfg, f"del {where}"
-    if kind == "unknown":
-        parent = _get(cfg, path[:-1])
-        if isinstance(parent, dict):
-            typo = str(path[-1])[:-1] + "_" if len(str(path[-1])) > 1 else "zz"
-            parent[typo] = parent.pop(path[-1])
-            return cfg, f"rename {where} -> {typo}"
-        cfg["unknown_key"] = 1
-        return cfg, "unknown top-level key"
-    if kind == "nest":
-        depth = rng.choice([2, 50, 300])
-        _set(cfg, path, _nest(value, depth))
-        return cfg, f"{where} nested {depth} deep"
-    if kind == "name":
-        new = rng.choice(HOSTILE_NAMES)
-        cfg["name"] = new
-        return cfg, f"name = {new[:40]!r}"
-    if kind == "swap_type":
-        new = {"dict": [1, 2], "list": {"k": 1}, "str": 1.5, "int": "one", "float": [1.0], "bool": "yes"}.get(
-            type(value).__name__, "x")
-        _set(cfg, path, new)
-        return cfg, f"{where}: type swapped to {type(new).__name__}"
-    if kind == "key_unicode":
-        parent = _get(cfg, path[:-1])
-        if isinstance(parent, dict):
-            parent["\u00e9" + str(path[-1])] = parent.pop(path[-1])
-            return cfg, f"unicode-renamed {where}"
+    at = At(path, ".".join(map(str, path)), _get(cfg, path))
+    kind = rng.choice(list(MUTATIONS))
+    return MUTATIONS[kind](cfg, rng, at)
+
+
+@dataclass(frozen=True)
+class At:
+    """Where a mutation acts: the key path of a random node, as text, and the node's value."""
+
+    path: tuple
+    where: str
+    value: object
+
+
+def _extreme(cfg, rng, at):
+    new = rng.choice(EXTREME_NUMBERS)
+    _set(cfg, at.path, new)
+    return cfg, f"{at.where} = {new!r}"
+
+
+def _strange(cfg, rng, at):
+    new = rng.choice(STRANGE_VALUES)
+    _set(cfg, at.path, new)
+    return cfg, f"{at.where} = {str(new)[:40]!r}"
+
+
+def _expression(cfg, rng, at):
+    """A hostile expression into reference.eta_o or .scaling (or at the node, for other shapes)."""
+    ref = cfg.setdefault("reference", {})
+    key = rng.choice(["eta_o", "scaling"])
+    entries = ref.get(key) if isinstance(ref, dict) else None
+    expr = rng.choice(HOSTILE_EXPRESSIONS)
+    if isinstance(entries, list) and entries and not isinstance(entries[0], list):
+        i = rng.randrange(len(entries))
+        entries[i] = expr
+        return cfg, f"reference.{key}[{i}] = {expr[:40]!r}"
+    _set(cfg, at.path, expr)
+    return cfg, f"{at.where} = {expr[:40]!r}"
+
+
+def _length(cfg, rng, at):
+    value = at.value
+    if isinstance(value, list):
+        if value and rng.random() < 0.5:
+            value.pop(rng.randrange(len(value)))
+        else:
+            value.extend(copy.deepcopy(value[:1]) * rng.choice([1, 5]) if value else [1])
+        return cfg, f"{at.where}: length now {len(value)}"
+    _set(cfg, at.path, [value] * rng.choice([0, 2, 7]))
+    return cfg, f"{at.where} = list of copies"
+
+
+def _delete_node(cfg, rng, at):
+    _delete(cfg, at.path)
+    return cfg, f"del {at.where}"
+
+
+def _unknown(cfg, rng, at):
+    parent = _get(cfg, at.path[:-1])
+    if isinstance(parent, dict):
+        typo = str(at.path[-1])[:-1] + "_" if len(str(at.path[-1])) > 1 else "zz"
+        parent[typo] = parent.pop(at.path[-1])
+        return cfg, f"rename {at.where} -> {typo}"
+    cfg["unknown_key"] = 1
+    return cfg, "unknown top-level key"
+
+
+def _nested(cfg, rng, at):
+    depth = rng.choice([2, 50, 300])
+    _set(cfg, at.path, _nest(at.value, depth))
+    return cfg, f"{at.where} nested {depth} deep"
+
+
+def _name(cfg, rng, at):
+    new = rng.choice(HOSTILE_NAMES)
+    cfg["name"] = new
+    return cfg, f"name = {new[:40]!r}"
+
+
+def _swap_type(cfg, rng, at):
+    new = {"dict": [1, 2], "list": {"k": 1}, "str": 1.5, "int": "one", "float": [1.0], "bool": "yes"}.get(
+        type(at.value).__name__, "x")
+    _set(cfg, at.path, new)
+    return cfg, f"{at.where}: type swapped to {type(new).__name__}"
+
+
+def _key_unicode(cfg, rng, at):
+    parent = _get(cfg, at.path[:-1])
+    if isinstance(parent, dict):
+        parent["\u00e9" + str(at.path[-1])] = parent.pop(at.path[-1])
+        return cfg, f"unicode-renamed {at.where}"
+    return cfg, "no-op"
+
+
+def _simulation(cfg, rng, at):
+    sim = cfg.setdefault("simulation", {})
+    if not isinstance(sim, dict):
         return cfg, "no-op"
-    if kind == "simulation":
-        sim = cfg.setdefault("simulation", {})
-        if not isinstance(sim, dict):
-            return cfg, "no-op"
-        key = rng.choice(["duration", "step", "output_step", "chunk", "rtol", "atol", "max_num_steps",
-                          "integrator"])
-        new = rng.choice([1e308, 1e-320, 1e-300, 1e300, 1e5, 0.0, -1.0, float("nan"), "fast", 3, 1e-7, True])
-        sim[key] = new
-        return cfg, f"simulation.{key} = {new!r}"
-    if kind == "region_size":
-        regions = cfg.get("regions")
-        if isinstance(regions, list) and regions and isinstance(regions[0], dict):
-            r = regions[0]
-            new = rng.choice([1.35e154, 1e200, 1e-200, 0.0, -0.3])
-            for key in ("half_widths", "radius", "semi_axes"):
-                if key in r:
-                    r[key] = [new] * len(r[key]) if isinstance(r[key], list) else new
-                    return cfg, f"regions[0].{key} = {new!r}"
-            if "kp" in r:
-                r["kp"] = new
-                return cfg, f"regions[0].kp = {new!r}"
+    key = rng.choice(["duration", "step", "output_step", "chunk", "rtol", "atol", "max_num_steps",
+                      "integrator"])
+    new = rng.choice([1e308, 1e-320, 1e-300, 1e300, 1e5, 0.0, -1.0, float("nan"), "fast", 3, 1e-7, True])
+    sim[key] = new
+    return cfg, f"simulation.{key} = {new!r}"
+
+
+def _region_size(cfg, rng, at):
+    regions = cfg.get("regions")
+    if isinstance(regions, list) and regions and isinstance(regions[0], dict):
+        r = regions[0]
+        new = rng.choice([1.35e154, 1e200, 1e-200, 0.0, -0.3])
+        for key in ("half_widths", "radius", "semi_axes"):
+            if key in r:
+                r[key] = [new] * len(r[key]) if isinstance(r[key], list) else new
+                return cfg, f"regions[0].{key} = {new!r}"
+        if "kp" in r:
+            r["kp"] = new
+            return cfg, f"regions[0].kp = {new!r}"
+    return cfg, "no-op"
+
+
+def _parameter(cfg, rng, at):
+    vehicle = cfg.setdefault("vehicle", {})
+    if not isinstance(vehicle, dict):
         return cfg, "no-op"
-    if kind == "parameter":
-        vehicle = cfg.setdefault("vehicle", {})
-        if not isinstance(vehicle, dict):
-            return cfg, "no-op"
-        params = vehicle.setdefault("parameters", {})
-        if not isinstance(params, dict):
-            return cfg, "no-op"
-        key, new = rng.choice([("m_t", 100.0), ("m", -5.0), ("m", 0.0), ("I_x", -1.0), ("m", "heavy"),
-                               ("m", True), ("m", 1e308), ("W", float("nan"))])
-        params[key] = new
-        return cfg, f"vehicle.parameters.{key} = {new!r}"
-    # empty_list
+    params = vehicle.setdefault("parameters", {})
+    if not isinstance(params, dict):
+        return cfg, "no-op"
+    key, new = rng.choice([("m_t", 100.0), ("m", -5.0), ("m", 0.0), ("I_x", -1.0), ("m", "heavy"),
+                           ("m", True), ("m", 1e308), ("W", float("nan"))])
+    params[key] = new
+    return cfg, f"vehicle.parameters.{key} = {new!r}"
+
+
+def _empty_list(cfg, rng, at):
     key = rng.choice([("reference", "scaling"), ("adaptation", "parameters"), ("pipe", "center"),
                       ("regions",), ("controller", "Kv"), ("reference", "eta_o")])
     node = cfg
@@ -229,6 +267,15 @@ def mutate(cfg: dict, rng: random.Random) -> tuple[dict, str]:
     if isinstance(node, dict):
         node[key[-1]] = []
     return cfg, f"{'.'.join(key)} = []"
+
+
+#: kind -> mutation(cfg, rng, At) -> (cfg, description); the order is part of a seed's cases
+MUTATIONS = {
+    "extreme": _extreme, "strange": _strange, "expression": _expression, "length": _length,
+    "delete": _delete_node, "unknown": _unknown, "nest": _nested, "name": _name, "swap_type": _swap_type,
+    "key_unicode": _key_unicode, "simulation": _simulation, "region_size": _region_size,
+    "parameter": _parameter, "empty_list": _empty_list,
+}
 
 
 @dataclass

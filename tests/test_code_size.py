@@ -21,7 +21,6 @@ FUNCTION_LINES = 80
 #: each with its owner; delete an entry once it is split
 ALLOWLIST = {
     "benchmarks/stiff.py:main",                             # issue17
-    "scripts/fuzz_configs.py:mutate",                       # issue10e
 }
 
 
