@@ -9,6 +9,12 @@ interval width w halves, so a few halvings settle it; at a pole or a jump the
 misfit never falls and the refinement closes in on the point (to ~1e-10 of the
 range).  Run on the derivative (with the second derivative), the same test finds
 kinks.
+
+The reference t -> (eta_o(t), S(t)) is parsed once, by the one reference of eq. (5)
+(:func:`regiontrack.reference.reference_expressions`), and each config expression is
+judged on the entry of eta_o or S it sets (:func:`reference_problems`), differentiated
+twice in t by AD; other expressions (the current's depth factor of z) one by one
+(:func:`expression_problems`).
 """
 
 from __future__ import annotations
@@ -20,8 +26,10 @@ import numpy as np
 
 from .expressions import parse_expression
 from .kinematics import PITCH_LIMIT
+from .reference import reference_expressions
 
-__all__ = ["first_singularity", "expression_problems", "reference_pitch_problems", "depth_range"]
+__all__ = ["first_singularity", "expression_problems", "reference_problems", "reference_pitch_problems",
+           "depth_range"]
 
 GRID = 2001          # samples over the range
 RELATIVE_MISFIT = 1e-6
@@ -32,7 +40,11 @@ MAX_INTERVALS = 20_000
 def _evaluator(entry, name: str):
     """(values, d1, d2) of an expression of ``name`` at an array of points."""
     x = ca.SX.sym(name)
-    expr = parse_expression(entry, {name: x})
+    return _derivatives(x, parse_expression(entry, {name: x}))
+
+
+def _derivatives(x: ca.SX, expr: ca.SX):
+    """evaluate(points) -> [values, d1, d2] of the scalar ``expr`` of the scalar ``x``, each (points,)."""
     d1 = ca.jacobian(expr, x)
     fn = ca.Function("f", [x], [expr, d1, ca.jacobian(d1, x)])
 
@@ -42,6 +54,20 @@ def _evaluator(entry, name: str):
         return [np.array(v).ravel() for v in out]
 
     return evaluate
+
+
+def _reference_entries(reference) -> tuple[ca.SX, list[ca.SX]]:
+    """(t, the 6 entries of eta_o(t) and the 36 of S(t) row by row) of the reference of eq. (5)."""
+    t = ca.SX.sym("t")
+    eta_o, S = reference_expressions(reference, t)
+    S = ca.densify(S)
+    return t, [eta_o[i] for i in range(6)] + [S[i, j] for i in range(6) for j in range(6)]
+
+
+def _sample(t: ca.SX, expr: ca.SX, points: np.ndarray) -> np.ndarray:
+    """Values of the scalar ``expr`` of ``t`` at ``points``."""
+    with np.errstate(all="ignore"):
+        return np.array(ca.Function("f", [t], [expr]).map(points.size)(points)).ravel()
 
 
 def _refine(evaluate, order: int, a, b, ga, gb, da, db):
@@ -83,7 +109,11 @@ def _refine(evaluate, order: int, a, b, ga, gb, da, db):
 def first_singularity(entry, lo: float, hi: float, name: str = "t") -> tuple[str, float] | None:
     """('value'|'derivative'|'second derivative'|'singular', where) for the first problem of
     the expression ``entry`` of ``name`` on [lo, hi], else None."""
-    evaluate = _evaluator(entry, name)
+    return _first_singularity(_evaluator(entry, name), lo, hi)
+
+
+def _first_singularity(evaluate, lo: float, hi: float) -> tuple[str, float] | None:
+    """As :func:`first_singularity`, for an evaluator of one expression (:func:`_derivatives`)."""
     points = np.linspace(lo, hi, GRID)
     values = evaluate(points)
     for what, v in zip(("value", "derivative", "second derivative"), values):
@@ -113,18 +143,45 @@ def expression_problems(entries, lo: float, hi: float, key: str, name: str = "t"
     for i, entry in enumerate(entries):
         found = first_singularity(entry, lo, hi, name)
         if found is not None:
-            what, at = found
-            where = f"{key}[{i}]" if indexed else key
-            problems.append((where, f"{_WHAT[what]} at {name} = {at:.6g} {unit} ({entry!r}); it must be "
-                                    f"smooth over the whole range {name} = {lo:g}..{hi:g} {unit}"))
+            problems.append(_problem(f"{key}[{i}]" if indexed else key, entry, found, name, unit, lo, hi))
     return problems
 
 
-def reference_pitch_problems(entry, duration: float) -> list[tuple[str, str]]:
+def _problem(where: str, entry, found: tuple[str, float], name: str, unit: str, lo: float, hi: float):
+    what, at = found
+    return (where, f"{_WHAT[what]} at {name} = {at:.6g} {unit} ({entry!r}); it must be "
+                   f"smooth over the whole range {name} = {lo:g}..{hi:g} {unit}")
+
+
+def reference_problems(reference, duration: float, part: str) -> list[tuple[str, str]]:
+    """One (key path, reason) per expression of ``reference.eta_o`` (``part="eta_o"``; none for a
+    waypoint path, C^2 by construction) or ``reference.scaling`` (``part="scaling"``: the six of the
+    diagonal, or the 36 of the matrix row by row) that is not smooth over the run, judged on the
+    entry of eta_o(t) or S(t) it sets."""
+    if part == "eta_o":
+        entries = [] if reference.eta_o is None else [(f"reference.eta_o[{i}]", e, i)
+                                                      for i, e in enumerate(reference.eta_o)]
+    elif isinstance(reference.scaling[0], list):
+        entries = [(f"reference.scaling[{6 * i + j}]", e, 6 + 6 * i + j)
+                   for i, row in enumerate(reference.scaling) for j, e in enumerate(row)]
+    else:
+        entries = [(f"reference.scaling[{i}]", e, 6 + 7 * i) for i, e in enumerate(reference.scaling)]
+    if not entries:
+        return []
+    t, expressions = _reference_entries(reference)
+    problems = []
+    for where, entry, k in entries:
+        found = _first_singularity(_derivatives(t, expressions[k]), 0.0, duration)
+        if found is not None:
+            problems.append(_problem(where, entry, found, "t", "s", 0.0, duration))
+    return problems
+
+
+def reference_pitch_problems(reference, duration: float) -> list[tuple[str, str]]:
     """The reference pitch theta_o(t) must stay away from +-90 deg over the run: (key path, reason)."""
-    evaluate = _evaluator(entry, "t")
     times = np.linspace(0.0, duration, 20 * GRID)
-    theta = evaluate(times)[0]
+    t, expressions = _reference_entries(reference)
+    theta = _sample(t, expressions[4], times)
     cos = np.cos(theta)
     near = np.abs(cos) < math.cos(PITCH_LIMIT)
     crossed = np.r_[False, cos[:-1] * cos[1:] <= 0]
@@ -132,12 +189,14 @@ def reference_pitch_problems(entry, duration: float) -> list[tuple[str, str]]:
     if not hit.any():
         return []
     k = int(np.argmax(hit))
+    what = repr(reference.eta_o[4]) if reference.eta_o is not None else "the waypoint path"
     return [("reference.eta_o[4]", f"the reference pitch reaches +-90 deg (theta_o = {theta[k]:.4g} rad at "
-             f"t = {times[k]:.4g} s, {entry!r}), where the Euler-angle kinematics J2(eta) are singular; keep "
+             f"t = {times[k]:.4g} s, {what}), where the Euler-angle kinematics J2(eta) are singular; keep "
              "|theta_o| < pi/2 over the whole run")]
 
 
-def depth_range(z_reference, z0: float, duration: float, margin: float = 50.0) -> tuple[float, float]:
+def depth_range(reference, z0: float, duration: float, margin: float = 50.0) -> tuple[float, float]:
     """Depths (m) a run may visit: the reference depth over the run and z(0), widened by ``margin``."""
-    z = _evaluator(z_reference, "t")(np.linspace(0.0, duration, GRID))[0]
+    t, expressions = _reference_entries(reference)
+    z = _sample(t, expressions[2], np.linspace(0.0, duration, GRID))
     return float(min(z.min(), z0)) - margin, float(max(z.max(), z0)) + margin

@@ -8,12 +8,11 @@ Each check returns :class:`~regiontrack.config.errors.Problem` s with whole key 
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 from scipy.optimize import brentq
 
 from ..reference import scaling_function
-from ..reference_checks import depth_range, expression_problems, reference_pitch_problems
+from ..reference_checks import depth_range, expression_problems, reference_pitch_problems, reference_problems
 from .errors import Problem
 
 __all__ = ["config_problems"]
@@ -55,24 +54,19 @@ def _adaptation_problems(config) -> list[Problem]:
 
 def _reference_smoothness_problems(config) -> list[Problem]:
     """eta_o(t) smooth over the run (a waypoint path is C^2 and finite by construction)."""
-    eta_o = config.reference.eta_o
-    if eta_o is None:
-        return []
-    return [Problem(*p) for p in expression_problems(eta_o, 0.0, config.simulation.duration, "reference.eta_o")]
+    return [Problem(*p) for p in reference_problems(config.reference, config.simulation.duration, "eta_o")]
 
 
 def _reference_pitch_problems(config) -> list[Problem]:
     """The reference pitch away from +-90 deg over the run."""
-    eta_o = config.reference.eta_o
-    if eta_o is None:
+    if config.reference.eta_o is None:
         return []
-    return [Problem(*p) for p in reference_pitch_problems(eta_o[4], config.simulation.duration)]
+    return [Problem(*p) for p in reference_pitch_problems(config.reference, config.simulation.duration)]
 
 
 def _scaling_problems(config) -> list[Problem]:
     scaling, duration = config.reference.scaling, config.simulation.duration
-    entries = [e for row in scaling for e in row] if isinstance(scaling[0], list) else scaling
-    problems = [Problem(*p) for p in expression_problems(entries, 0.0, duration, "reference.scaling")]
+    problems = [Problem(*p) for p in reference_problems(config.reference, duration, "scaling")]
     return problems or _nonsingular_scaling_problems(scaling, duration)
 
 
@@ -81,11 +75,7 @@ def _current_problems(config) -> list[Problem]:
     current, duration = config.plant.current, config.simulation.duration
     if current is None:
         return []
-    z0 = config.initial_state.eta_values()[2]
-    if config.reference.eta_o is not None:
-        lo, hi = depth_range(config.reference.eta_o[2], z0, duration)
-    else:
-        lo, hi = _waypoint_depth_range(config.reference.waypoints, z0, duration)
+    lo, hi = depth_range(config.reference, config.initial_state.eta_values()[2], duration)
     return [Problem(*p) for p in expression_problems([current.depth_factor], lo, hi, "plant.current.depth_factor",
                                                      name="z", unit="m", indexed=False)]
 
@@ -163,14 +153,3 @@ def _nonsingular_scaling_problems(scaling, duration: float) -> list[Problem]:
             if relative_smallest(np.array(fn(at)))[0] <= 1e-9:
                 return singular(at, relative_smallest(np.array(fn(at)))[1])
     return []
-
-
-def _waypoint_depth_range(waypoints, z0: float, duration: float, margin: float = 50.0) -> tuple[float, float]:
-    """As reference_checks.depth_range, for the depth of a waypoint path (sampled over the run)."""
-    from ..waypoints import natural_cubic_spline
-
-    t = ca.SX.sym("t")
-    z = ca.Function("z", [t], [natural_cubic_spline(t, waypoints.times, [pose[2] for pose in waypoints.poses])])
-    samples = np.array(z.map(2001)(np.linspace(0.0, duration, 2001))).ravel()
-    return float(min(samples.min(), z0)) - margin, float(max(samples.max(), z0)) + margin
-
