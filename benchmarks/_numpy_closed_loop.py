@@ -13,14 +13,16 @@ function call per right-hand-side evaluation and an RK4 step on top:
   (Coriolis, damping, restoring forces, zyx kinematics) and 4.2 (the 9-column
   regressor Y_d, typed in column by column).
 
-Nothing here uses CasADi or the toolkit; the config is read as a plain dict
-(the YAML file as ``yaml.safe_load`` returns it).  What it covers is what the
-benchmark needs: the paper's simulation-1 reference (eta_o(t) of the moving
-cube, S = I), box and sphere regions with optional ``potential_limit``
-(bounded-gradient potential), and the 9 adapted parameters of odin.md 4.2.
+Nothing here evaluates CasADi or the toolkit's expressions; the config is read as a plain
+dict (the YAML file as :func:`regiontrack.config_source.read_yaml` returns it), and only the regions' numbers come
+from the toolkit's one region interface (``Region.distance_form``: which coordinates,
+centre and radius each f_i has).  What it covers is what the benchmark needs: the
+paper's simulation-1 reference (eta_o(t) of the moving cube, S = I), regions whose
+functions are |dEta_I - c|^2 - r^2 (box, sphere, cylinder, depth band) with optional
+``potential_limit`` (bounded-gradient potential), and the 9 adapted parameters of odin.md 4.2.
 
 Equation (12), by hand, for S = I (so S' = 0) and constant Hessians (boxes,
-spheres)::
+spheres, cylinders, depth bands)::
 
     v_r  = J^-1 w,                       w  = eta_o' - alpha dXi
     v_r' = (J^-1)' w + J^-1 (eta_o'' - alpha dXi')
@@ -38,6 +40,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import TypeAdapter
+
+from regiontrack.config import RegionConfig
 
 __all__ = ["ODIN_DEFAULTS", "ADAPTED", "NumpyClosedLoop", "rk4_step", "compare_with_casadi"]
 
@@ -66,27 +71,24 @@ class RegionFunction:
     limit: float
 
 
+#: a config's ``regions[i]`` (a plain dict) -> its schema model, whose ``to_region()`` is the Region
+_REGION_ENTRY: TypeAdapter = TypeAdapter(RegionConfig)
+
+
 def _broadcast(value, n):
     return [float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (n,))]
 
 
 def _region_functions(entry: dict) -> list[RegionFunction]:
-    kind = entry["type"]
-    limit = float(entry.get("potential_limit") or math.inf)
-    if kind == "box":
-        coords = entry["coordinates"]
-        n = len(coords)
-        b = _broadcast(entry["half_widths"], n)
-        kp = _broadcast(entry["kp"], n)
-        c = _broadcast(entry.get("center") or 0.0, n)
-        return [RegionFunction(np.array([COORDS.index(coords[j])]), np.array([c[j]]), b[j] ** 2, kp[j], limit)
-                for j in range(n)]
-    if kind == "sphere":
-        coords = entry.get("coordinates", ["x", "y", "z"])
-        c = _broadcast(entry.get("center") or 0.0, len(coords))
-        return [RegionFunction(np.array([COORDS.index(k) for k in coords]), np.array(c),
-                               float(entry["radius"]) ** 2, float(entry["kp"]), limit)]
-    raise NotImplementedError(f"the NumPy baseline only has box and sphere regions, not {kind!r}")
+    """The functions of one config entry, from its Region's distance form (box, sphere, cylinder, depth
+    band and intersections of them: f_i = |dEta[I] - c|^2 - r^2, the Hessians the hand formula needs)."""
+    region = _REGION_ENTRY.validate_python(entry).to_region()
+    form = region.distance_form()
+    if form is None:
+        raise NotImplementedError(f"the NumPy baseline has regions of the form |d - c|^2 - r^2 only, "
+                                  f"not {region.kind!r}")
+    return [RegionFunction(np.array(idx), np.array(c, dtype=float), float(r) ** 2, float(kp), float(limit))
+            for (idx, c, r), kp, limit in zip(form, region.gains(), region.limits())]
 
 
 def skew(a):
@@ -280,8 +282,8 @@ def compare_with_casadi(system, model: NumpyClosedLoop, n_random=6, extra=(), se
     states += [(float(t), np.asarray(x, dtype=float)) for t, x in extra]
     out = []
     for t, x in states:
-        ref = np.concatenate([np.array(closed_loop(t, x)).ravel(),
-                              np.array(system.controller(t=t, eta=x[:6], v=x[6:12], theta_hat=x[12:])["vr_dot"]).ravel()])
+        vr_dot = system.controller(t=t, eta=x[:6], v=x[6:12], theta_hat=x[12:])["vr_dot"]
+        ref = np.concatenate([np.array(closed_loop(t, x)).ravel(), np.array(vr_dot).ravel()])
         x_dot, info = model.evaluate(t, x, details=True)
         got = np.concatenate([x_dot, info["vr_dot"]])
         n = x.size
@@ -295,13 +297,13 @@ def compare_with_casadi(system, model: NumpyClosedLoop, n_random=6, extra=(), se
 if __name__ == "__main__":  # pragma: no cover - a manual check
     import pathlib
 
-    import yaml
-
     import regiontrack as rt
+    from regiontrack.config_source import read_yaml
 
     root = pathlib.Path(__file__).resolve().parents[1]
     for name in ("cube", "paper_cube"):
-        cfg = yaml.safe_load((root / "configs" / f"{name}.yaml").read_text())
+        # read as regiontrack reads it (YAML 1.2 floats: 1.0e5 is a number; PyYAML's safe_load says a string)
+        cfg = read_yaml(root / "configs" / f"{name}.yaml")
         system = rt.build(cfg)
         model = NumpyClosedLoop(cfg)
         rows = compare_with_casadi(system, model)

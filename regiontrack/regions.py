@@ -10,6 +10,7 @@ intersection of all of them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -106,6 +107,10 @@ class Region:
 
     #: the config's ``type`` of this region (``regions[i].type``)
     kind: ClassVar[str]
+    #: a bound on the share of its bounding box (:meth:`bounds`) the region fills, kept when both
+    #: grow by r: vol(K + B(r)) <= box_fill vol(box grown by r); 1 holds for every region, pi/6 for
+    #: ellipsoids and spheres (used by the fleet's packing limit)
+    box_fill: ClassVar[float] = 1.0
     kp: float | Sequence[float]   # one gain per function, or one for all (each type says which)
     potential_limit: float | None = None
 
@@ -127,6 +132,11 @@ class Region:
     def leaves(self) -> list[Region]:
         """The regions this one is made of (itself unless it is an intersection)."""
         return [self]
+
+    def distance_form(self) -> list[tuple[list[int], list[float], float]] | None:
+        """Per function, (indices I, centre c, r) such that f_i = |d_I - c|^2 - r^2 (a constant
+        Hessian 2 I on I), or None when some function is not of that form."""
+        return None
 
     def point(self, size: float, transition: float, limit: float | None = None) -> Region:
         """The point tracker's region: this one shrunk to its centre (see :mod:`regiontrack.baselines`).
@@ -191,6 +201,9 @@ class Box(Region):
     def bounds(self):
         return [(c, m - b, m + b) for c, b, m in zip(self.coordinates, self.half_widths, self.center)]
 
+    def distance_form(self):
+        return [([j], [c], b) for j, b, c in zip(self.index, self.half_widths, self.center)]
+
     def _shrunk(self, eps, delta, limit, box_limit):
         return _with_limit(Box(self.coordinates, [eps] * len(self.index), [k * limit / box_limit for k in self.kp],
                                self.center), box_limit)
@@ -201,6 +214,7 @@ class Ellipsoid(Region):
     """sum_j ((d_j - c_j) / a_j)^2 - 1 <= 0 over the chosen coordinates."""
 
     kind = "ellipsoid"
+    box_fill = math.pi / 6
     semi_axes: Sequence[float]
     kp: float
     coordinates: Sequence[str] = ("x", "y", "z")
@@ -234,6 +248,7 @@ class Sphere(Region):
     """sum_j (d_j - c_j)^2 - R^2 <= 0 (the paper's simulation 2, eq. before Fig. 9)."""
 
     kind = "sphere"
+    box_fill = math.pi / 6
     radius: float
     kp: float
     coordinates: Sequence[str] = ("x", "y", "z")
@@ -252,6 +267,9 @@ class Sphere(Region):
 
     def bounds(self):
         return [(c, m - self.radius, m + self.radius) for c, m in zip(self.coordinates, self.center)]
+
+    def distance_form(self):
+        return [(list(self.index), list(self.center), self.radius)]
 
     def _shrunk(self, eps, delta, limit, box_limit):
         return _with_limit(Sphere(eps, self.kp[0] * limit / box_limit, self.coordinates, self.center), box_limit)
@@ -286,6 +304,9 @@ class Cylinder(Region):
     def bounds(self):
         return [(COORDINATES[j], m - self.radius, m + self.radius) for j, m in zip(self.index, self.center)]
 
+    def distance_form(self):
+        return [(list(self.index), list(self.center), self.radius)]
+
     def _shrunk(self, eps, delta, limit, box_limit):
         return _with_limit(Cylinder(self.axis, eps, self.kp[0] * limit / box_limit, self.center), box_limit)
 
@@ -312,6 +333,9 @@ class DepthBand(Region):
 
     def bounds(self):
         return [("z", self.z_min, self.z_max)]
+
+    def distance_form(self):
+        return [([2], [0.5 * (self.z_min + self.z_max)], 0.5 * (self.z_max - self.z_min))]
 
     def _shrunk(self, eps, delta, limit, box_limit):
         mid = 0.5 * (self.z_min + self.z_max)
@@ -374,6 +398,10 @@ class Intersection(Region):
 
     def leaves(self):
         return [leaf for r in self.regions for leaf in r.leaves()]
+
+    def distance_form(self):
+        forms = [r.distance_form() for r in self.regions]
+        return None if any(f is None for f in forms) else [term for f in forms if f is not None for term in f]
 
     def point(self, size, transition, limit=None):
         """Each part shrunk (with this intersection's potential limit where it has none); they

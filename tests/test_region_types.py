@@ -1,4 +1,5 @@
-"""Every region type through every consumer: schema -> Region -> law, metrics, baselines, plotting, export.
+"""Every region type through every consumer: schema -> Region -> law, metrics, baselines, plotting, export,
+the fleet's packing limit and the NumPy baseline of the speed benchmark.
 
 One config holds one entry of each type (the intersection holds two more), so one build, one
 point-tracker build and one compiled export cover them all.  Adding a region type means one
@@ -164,3 +165,46 @@ def test_export_generates_c_for_every_type(every_type, tmp_path, cache_dir):
     if report.tau_check is None:
         pytest.skip(f"no host C compiler: {report.messages}")
     assert report.tau_check["statuses_ok"] and report.tau_check["max_rel"] < 1e-12, report.tau_check
+
+
+def test_packing_limit_bounds_every_type_that_bounds_the_position(every_type):
+    """The capacity bound of each region (or intersection part) bounding x, y and z on its own, against the
+    volumes written out by hand: vol(K + B(r/2)) <= 8 prod(a + r/2) for a box, (4/3) pi prod(a + r/2) for a
+    sphere or an ellipsoid of semi-axes a."""
+    from regiontrack.fleet.packing import KEPLER_DENSITY, _bounded_shapes, region_capacity
+
+    config, _ = every_type
+    shapes = list(_bounded_shapes(config))
+    assert [label for _, _, label in shapes] == ["sphere 1", "ellipsoid 2", "sphere 1"]   # the last: a part
+    r = 0.3
+    for (fill, half, _), semi in zip(shapes, ([0.8] * 3, [1.0, 0.7, 0.5], [1.2] * 3)):
+        np.testing.assert_allclose(half, semi, rtol=1e-15)
+        volume = 4 / 3 * np.pi * np.prod(np.array(semi) + r / 2)
+        np.testing.assert_allclose(region_capacity(fill, half, r), KEPLER_DENSITY * volume / (np.pi / 6 * r**3),
+                                   rtol=1e-14)
+    box = rt.load_config(minimal_config()).regions[0].to_region()      # x, y, z half-widths 0.3
+    np.testing.assert_allclose(region_capacity(box.box_fill, np.full(3, 0.3), r),
+                               KEPLER_DENSITY * 8 * 0.45**3 / (np.pi / 6 * r**3), rtol=1e-14)
+
+
+def test_numpy_baseline_has_every_type_of_distance_form():
+    """benchmarks/_numpy_closed_loop.py takes its regions from Region.distance_form: its closed loop (v_r' by
+    the hand formula) equals the toolkit's for box, sphere, cylinder, depth band and an intersection of them;
+    the ellipsoid and the half-space (no |d - c|^2 - r^2 form) are refused by name."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from _numpy_closed_loop import NumpyClosedLoop, compare_with_casadi
+
+    types = ["box", "sphere", "cylinder", "depth_band", "intersection"]
+    cfg = minimal_config(regions=[ENTRIES[k] for k in types], controller={"Kv": [500, 500, 500, 20, 20, 20]})
+    model = NumpyClosedLoop(cfg)
+    assert [f.r2 for f in model.functions] == pytest.approx(
+        [0.05**2, 0.06**2, 0.07**2, 0.8**2, 0.6**2, 0.35**2, 0.9**2, 0.9**2, 1.2**2], rel=1e-15)
+    rows = compare_with_casadi(rt.build(rt.load_config(cfg)), model, n_random=4)
+    assert max(row["worst"] for row in rows) < 1e-9, rows
+    assert sum(row["branches"][2] for row in rows) > 0          # some states on the linear part of P
+    for kind in ("ellipsoid", "half_space"):
+        with pytest.raises(NotImplementedError, match=kind):
+            NumpyClosedLoop(minimal_config(regions=[ENTRIES[kind]]))
