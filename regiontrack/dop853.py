@@ -9,6 +9,12 @@ Jacobian (as ``integrator: cvodes``), and at the start of every later chunk a sh
 checks whether the stiffness is gone, switching back if so.  Every switch, with its time and reason,
 and the step counts of each method end up in ``metrics.json`` (``integrator``).
 
+The right side has a kink wherever a velocity changes sign (|v| in D(v) and in the regressor), and in
+the oscillatory start of the paper's runs the angular velocities do so ~6 times per 1e-7 s.  DOP853
+ends a step on each such zero (``kink_states``; see ``dop853.c``) instead of shrinking the step that
+straddles it 3..8 times: on paper_cube this took the rejected steps from 123,000 to 27,000 and the
+right-side evaluations from 4.6e6 to 2.7e6.
+
 :func:`rk4_stability` estimates from the eigenvalues of the Jacobian at t = 0 whether fixed-step RK4
 at the configured step is certain to blow up; :func:`choose_integrator` then picks ``auto``.
 """
@@ -35,9 +41,11 @@ RHS_NAME = "regiontrack_rhs"
 
 #: Hairer's dop853 step-size controller constants
 SAFETY, FAC_MIN, FAC_MAX = 0.9, 0.333, 6.0
-#: CVODES options of the BDF part (as integrator: cvodes).  CasADi's "qr" takes ~10-15 % less CPU per BDF
-#: step on paper_pipe at 1e-10, but at 1e-12 it runs into CVODES' step budget where csparse does not
-BDF_OPTIONS = {"linear_solver": "csparse", "newton_scheme": "direct"}
+#: CVODES options of the BDF part (as integrator: cvodes, but CVODES may reuse its Jacobian between linear
+#: solver setups: CasADi recalculates it at every setup by default; reuse took 25 % off paper_pipe's BDF
+#: time at the same steps and setups).  CasADi's "qr" takes ~10-15 % less CPU per BDF step on paper_pipe
+#: at 1e-10, but at 1e-12 it runs into CVODES' step budget where csparse does not
+BDF_OPTIONS = {"linear_solver": "csparse", "newton_scheme": "direct", "always_recalculate_jacobian": False}
 #: a DOP853 probe that runs this many steps without a stiff verdict means "not stiff any more"
 PROBE_STEPS = 400
 #: where both methods fail in one output interval, DOP853 crosses it at rtol/atol times these (<= 1e-6),
@@ -68,7 +76,8 @@ class _Config(ctypes.Structure):
                 ("stiff_test_every", ctypes.c_longlong), ("stop_when_stiff", ctypes.c_longlong),
                 ("max_speed", ctypes.c_double), ("speed_first", ctypes.c_longlong),
                 ("speed_count", ctypes.c_longlong), ("cos_pitch_limit", ctypes.c_double),
-                ("pitch_index", ctypes.c_longlong)]
+                ("pitch_index", ctypes.c_longlong), ("kink_first", ctypes.c_longlong),
+                ("kink_count", ctypes.c_longlong)]
 
 
 class _State(ctypes.Structure):
@@ -76,7 +85,8 @@ class _State(ctypes.Structure):
                 ("h_lambda", ctypes.c_double), ("stiff_count", ctypes.c_longlong),
                 ("non_stiff_count", ctypes.c_longlong), ("n_accepted", ctypes.c_longlong),
                 ("n_rejected", ctypes.c_longlong), ("n_rhs", ctypes.c_longlong),
-                ("n_stiff_detections", ctypes.c_longlong), ("status", ctypes.c_longlong),
+                ("n_stiff_detections", ctypes.c_longlong), ("n_kink_landings", ctypes.c_longlong),
+                ("status", ctypes.c_longlong),
                 ("n_out", ctypes.c_longlong), ("bad_index", ctypes.c_longlong), ("bad_value", ctypes.c_double)]
 
 
@@ -95,27 +105,34 @@ class Dop853:
     stop_when_stiff : return at the first stiffness detection (``auto``) or only count them (``dop853``)
     speed_states : (first, end) of the states bounded by ``max_speed`` (default v = x[6:12])
     pitch_index : the state checked against the Euler singularity (default theta = x[4]); -1: none
+    kink_states : (first, end) of the states at whose zeros the right side has a kink (default:
+        ``speed_states``, the velocities of |v| v in D(v) v and of |v| in the regressor); a rejected
+        step across such a zero is retried up to it
     """
 
     def __init__(self, library_path, nx: int, rtol: float, atol: float, max_speed: float,
-                 stop_when_stiff: bool, max_steps: int = 10_000_000, speed_states=(6, 12), pitch_index: int = 4):
+                 stop_when_stiff: bool, max_steps: int = 10_000_000, speed_states=(6, 12), pitch_index: int = 4,
+                 kink_states=None):
         self._lib = ctypes.CDLL(str(library_path))
         self._run = self._lib.rt_dop853_run
         self._run.restype = ctypes.c_int
         self._run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), _DOUBLE_P, _DOUBLE_P, _DOUBLE_P,
                               ctypes.c_longlong, _DOUBLE_P]
         self.nx = nx
+        kinks = speed_states if kink_states is None else kink_states
         self.config = _Config(n=nx, rtol=rtol, atol=atol, h_max=0.0, safety=SAFETY, fac_min=FAC_MIN,
                               fac_max=FAC_MAX, max_steps=max_steps, stiff_test_every=1,
                               stop_when_stiff=int(stop_when_stiff), max_speed=max_speed,
                               speed_first=speed_states[0], speed_count=speed_states[1] - speed_states[0],
-                              cos_pitch_limit=math.cos(PITCH_LIMIT), pitch_index=pitch_index)
-        self.state = _State(t=0.0, h=0.0, facold=1e-4)
+                              cos_pitch_limit=math.cos(PITCH_LIMIT), pitch_index=pitch_index,
+                              kink_first=kinks[0], kink_count=kinks[1] - kinks[0])
+        self.state = _State(t=0.0, h=0.0, facold=1e-4, h_lambda=-1.0)
 
     def restart(self, t: float) -> None:
         """Forget the step size and stiffness history (after a switch from another method)."""
-        counts = {k: getattr(self.state, k) for k in ("n_accepted", "n_rejected", "n_rhs", "n_stiff_detections")}
-        self.state = _State(t=t, h=0.0, facold=1e-4, **counts)
+        counts = {k: getattr(self.state, k) for k in ("n_accepted", "n_rejected", "n_rhs", "n_stiff_detections",
+                                                 "n_kink_landings")}
+        self.state = _State(t=t, h=0.0, facold=1e-4, h_lambda=-1.0, **counts)
 
     def run(self, x: np.ndarray, grid: np.ndarray, p: np.ndarray | None = None, **overrides):
         """Integrate from ``state.t`` over ``grid``; returns (rows written, x at state.t, status).
@@ -350,7 +367,8 @@ class HybridStepper:
         report = {
             "method": self.sim.integrator,
             "dop853": {"accepted_steps": int(s.n_accepted), "rejected_steps": int(s.n_rejected),
-                       "rhs_evaluations": int(s.n_rhs), "stiffness_detections": int(s.n_stiff_detections)},
+                       "rhs_evaluations": int(s.n_rhs), "stiffness_detections": int(s.n_stiff_detections),
+                       "kink_landings": int(s.n_kink_landings)},
             "switches": [{"t_s": sw.t, "to": sw.to, "reason": sw.reason} for sw in self.switches],
         }
         if self.switching:

@@ -134,6 +134,90 @@ def test_per_step_sanity_checks_stop_with_time_and_cause(cache_dir):
     assert status in (2, 5) and d.state.t < 1.0 + 1e-6                                     # not finite / step too small
 
 
+KINK_DAMPING = 0.3
+
+
+def _kinked_reference(t_end: float):
+    """x'' = -x - c |x'|: the state at t_end and the zero crossings of x', by scipy's DOP853 at 1e-13 on
+    each smooth piece (|x'| = sigma x' with sigma fixed between crossings, located as events)."""
+    y, t0, crossings, sigma = np.array([1.0, 0.0]), 0.0, 0, -1.0     # x' goes negative first
+    while True:
+        def crossing(t, y):
+            return y[1]
+        crossing.terminal, crossing.direction = True, -sigma
+        sol = solve_ivp(lambda t, y, s=sigma: [y[1], -y[0] - KINK_DAMPING * s * y[1]], (t0, t_end), y,
+                        method="DOP853", rtol=1e-13, atol=1e-13, events=crossing)
+        y, t0 = sol.y[:, -1].copy(), sol.t[-1]
+        if sol.status == 0:
+            return y, crossings
+        y[1], crossings, sigma = 0.0, crossings + 1, -sigma
+
+
+def test_steps_land_on_the_kinks_of_the_right_side(cache_dir):
+    """x'' = -x - c |x'| has a kink where x' changes sign (as |v| v_r in the paper's regressor): a step
+    across it has an O(h^2) error.  With kink_states the driver ends a step on each zero (one landing
+    per crossing, counted by an independent event-located reference), is more accurate than without
+    at every tolerance and rejects far fewer steps."""
+    f = _function("kinked", 2, lambda t, x: ca.vertcat(x[1], -x[0] - KINK_DAMPING * ca.fabs(x[1])))
+    lib = _library(f, "rt_test_kinked", cache_dir)
+    t_end = 60.0
+    ref, crossings = _kinked_reference(t_end)
+    assert crossings > 15
+    for tol, bound in ((1e-8, 1e-6), (1e-12, 1e-11)):
+        runs = {}
+        for kinks in ((1, 2), (0, 0)):
+            d = _driver(lib, 2, tol, kink_states=kinks)
+            _, x, status = d.run(np.array([1.0, 0.0]), np.array([t_end]))
+            assert status == 0
+            runs[kinks] = (np.abs(x - ref).max(), d.state)
+        (err, landed), (err_off, plain) = runs[(1, 2)], runs[(0, 0)]
+        assert landed.n_kink_landings == crossings and plain.n_kink_landings == 0
+        assert err < bound < err_off, (tol, err, err_off)
+        assert landed.n_rejected <= 2 * crossings < plain.n_rejected / 3
+
+
+def test_the_stiffness_test_fires_where_the_jacobian_puts_dop853_at_its_stability_limit(cache_dir):
+    """paper_cube at 1e-10: where Hairer's test stops DOP853, h times the spectral radius of the
+    closed loop's Jacobian (CasADi AD + NumPy eigenvalues at that state) is at the edge of DOP853's
+    stability region on the negative real axis (from the tableau: R(z) = 1 + z b^T (I - z A)^-1 1);
+    in the first microsecond the steps are far inside it (not stiff, only fast)."""
+    cfg = config_dict("paper_cube", integrator="auto", duration=0.01, output_step=0.005)
+    system = rt.build(cfg)
+    lib = Simulator(system, cache_dir=cache_dir, progress=False).compile()
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", system.nx)
+    jac = ca.Function("closed_loop_jacobian", [t, x], [ca.jacobian(system.closed_loop(t, x), x)])
+
+    def h_rho(d, x):
+        return d.state.h * np.abs(np.linalg.eigvals(np.array(jac(d.state.t, x)))).max()
+
+    edge = _dop853_real_stability_edge()
+    assert 5.5 < edge < 7.0                                  # Hairer's 6.1 is this edge
+    d = Dop853(lib.path, system.nx, 1e-10, 1e-10, 1e5, stop_when_stiff=True)
+    _, x, status = d.run(system.x0, np.array([1e-6]))
+    assert status == 0 and h_rho(d, x) < 0.2 * edge
+    _, x, status = d.run(x, np.array([0.01]))
+    assert status == 1 and 1e-4 < d.state.t < 2e-3
+    assert 0.7 * edge < h_rho(d, x) < 1.5 * edge, (h_rho(d, x), edge)
+
+
+def _dop853_real_stability_edge() -> float:
+    """Where |R(-r)| of DOP853 first exceeds 1 on the negative real axis, R from the tableau's A and b
+    (read from the C header)."""
+    from importlib import resources
+    import re
+
+    text = (resources.files("regiontrack") / "csrc" / "dop853_tableau.h").read_text()
+    body = re.search(r"dop853_a\[16\]\[16\] = \{(.*?)\};", text, re.S).group(1)
+    rows = [[float(v) for v in row.split(",")] for row in re.findall(r"\{([^{}]*)\}", body)]
+    a, b = np.array(rows)[:12, :12], np.array(rows)[12, :12]
+
+    def amplification(z):
+        return abs(1 + z * b @ np.linalg.solve(np.eye(12) - z * a, np.ones(12)))
+
+    r = np.linspace(0.01, 10, 2000)
+    return float(r[np.argmax([amplification(-v) > 1 for v in r])])
+
+
 def test_auto_switches_to_bdf_when_stiff_and_back_when_the_stiffness_is_gone(cache_dir):
     """y' = -lambda(t) (y - sin t), lambda from 1e5 down to 1 near t = 1: BDF while stiff, DOP853 after."""
     def lam(t):

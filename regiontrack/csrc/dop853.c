@@ -9,7 +9,15 @@
  *   - stiffness: h |lambda| ~ h ||f(y_new) - f(y_stage12)|| / ||y_new - y_stage12|| (both at t + h);
  *     above 6.1 (the edge of DOP853's stability region) 15 times with fewer than 6 non-stiff
  *     steps in between means "stiff";
- *   - dense output: 3 extra stages per step that contains a grid time, 7th-order interpolant.
+ *   - dense output: 3 extra stages per step that contains a grid time, 7th-order interpolant;
+ *   - kinks: where the right side has a kink at x[i] = 0 (|v| v of quadratic damping and |v| in the
+ *     regressor: the derivative of f jumps when a velocity changes sign), a step across that zero has
+ *     an error ~ h^2, not h^9, so the order-8 controller shrinks it 3..8 times before one passes, and
+ *     the steps that pass with the kink inside carry an error the embedded estimate underrates.  A
+ *     rejected step in which such a state changes sign is instead retried up to just short of the
+ *     zero (the root of the step's cubic Hermite through x, y_new and their slopes, less a margin;
+ *     again from the retry if it still crosses), then one short step by the slope onto the zero, so
+ *     the kink falls on a step end.  Steps so shortened skip the stiffness test.
  * The right-hand side is the CasADi-generated function named by REGIONTRACK_DOP853_RHS.
  */
 #include "dop853.h"
@@ -38,6 +46,18 @@ rt_int RHS_N_IN(void);
 #define HAIRER_STIFF_IN_A_ROW 15
 #define HAIRER_NON_STIFF_RESET 6
 #define UROUND 2.220446049250313e-16
+/* a kink closer than this fraction of the step to its start is the zero the last step ended on */
+#define KINK_MIN_FRACTION 1e-4
+/* kink landing only while the step is limited by accuracy: h |lambda| of the last stiffness test below
+ * this (half of 6.1); at the stability limit a rejected step is the step's fault, not the kink's
+ * (h_lambda < 0: no test yet since the start: no landing either) */
+#define KINK_MAX_H_LAMBDA 3.0
+/* the approach ends this fraction of its step short of the estimated zero, so it does not cross */
+#define KINK_MARGIN 1e-4
+/* approaches that still cross are retried from the crossing trial's root at most this often */
+#define KINK_MAX_TRIES 4
+/* the step onto the zero is taken if the slope puts it within this fraction of the step before */
+#define KINK_SNAP_MAX 0.1
 
 typedef struct {
     const double **arg;
@@ -86,6 +106,34 @@ static double initial_step(const rt_dop853_config *c, rhs_call *f, double t, con
     double h1 = der12 <= 1e-15 ? max_d(1e-6, fabs(h) * 1e-3) : pow(0.01 / der12, 1.0 / 8.0);
     h = min_d(min_d(100 * fabs(h), h1), h_max);
     return isfinite(h) && h > 0 ? h : 1e-6;
+}
+
+/* The zero in (0, 1) of the cubic Hermite through (0, p0, slope m0) and (1, p1, slope m1), p0 p1 < 0. */
+static double hermite_root(double p0, double p1, double m0, double m1) {
+    double lo = 0.0, hi = 1.0;
+    for (int it = 0; it < 60 && hi - lo > 1e-15; ++it) {
+        double sm = 0.5 * (lo + hi), s2 = sm * sm, s3 = s2 * sm;
+        double v = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + sm) * m0 + (3 * s2 - 2 * s3) * p1 + (s3 - s2) * m1;
+        if ((v < 0) == (p0 < 0)) lo = sm; else hi = sm;
+    }
+    return 0.5 * (lo + hi);
+}
+
+/* The earliest zero of a kink state inside a trial step from x (slope f0) to y1 (slope f1, both at
+ * t + h) as a fraction of h in (KINK_MIN_FRACTION, 1), its state in *which; 0 if none changes sign. */
+static double kink_fraction(const rt_dop853_config *c, const double *x, const double *y1, const double *f0,
+                            const double *f1, double h, long long *which) {
+    double first = 1.0;
+    long long begin = c->kink_first < 0 ? 0 : c->kink_first;
+    for (long long i = begin; i < c->kink_first + c->kink_count && i < c->n; ++i) {
+        if (!(x[i] * y1[i] < 0)) continue;
+        double root = hermite_root(x[i], y1[i], h * f0[i], h * f1[i]);
+        if (root > KINK_MIN_FRACTION && root < first) {
+            first = root;
+            *which = i;
+        }
+    }
+    return first < 1.0 ? first : 0.0;
 }
 
 /* Sanity checks of an accepted state; returns a status (RT_DOP853_DONE if fine). */
@@ -147,6 +195,10 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
     double t = s->t, h = s->h;
     double facold = s->facold > 0 ? s->facold : 1e-4;
     int reject = 0, status = RT_DOP853_DONE;
+    /* kink landing: 0 none, 1 approaching the zero of state kink, 2 the step onto it */
+    int landing = 0, tries = 0;
+    long long kink = -1;
+    double h_unlanded = 0;                    /* the step the kink interrupted */
     long long next_grid = 0, steps = 0;
 
     eval(&f, t, x, K[0]);
@@ -195,9 +247,32 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
         double fac11 = pow(err, 1.0 / 8.0);
         double fac = max_d(1.0 / c->fac_max, min_d(1.0 / c->fac_min, fac11 / c->safety));
         double h_new = h / fac;
+        const double *f_end = K[DOP853_STAGES - 1];   /* slope at t + h (stage 12) */
+        if (landing == 1 && x[kink] * y_new[kink] < 0 && tries < KINK_MAX_TRIES) {
+            double root = hermite_root(x[kink], y_new[kink], h * K[0][kink], h * f_end[kink]);
+            if (root > KINK_MIN_FRACTION) {   /* the approach crossed: again from its (better) root */
+                ++s->n_rejected;
+                ++tries;
+                h *= root * (1 - KINK_MARGIN);
+                reject = 1;
+                continue;
+            }
+        }
         if (err > 1.0) {                      /* rejected */
             ++s->n_rejected;
-            h /= min_d(1.0 / c->fac_min, fac11 / c->safety);
+            double root = 0;
+            if (landing == 0 && s->h_lambda >= 0 && s->h_lambda <= KINK_MAX_H_LAMBDA)
+                root = kink_fraction(c, x, y_new, K[0], f_end, h, &kink);
+            if (root > 0) {                   /* approach the kink */
+                ++s->n_kink_landings;
+                h_unlanded = h;
+                h *= root * (1 - KINK_MARGIN);
+                landing = 1;
+                tries = 1;
+            } else {
+                h /= min_d(1.0 / c->fac_min, fac11 / c->safety);
+                landing = 0;
+            }
             reject = 1;
             continue;
         }
@@ -206,8 +281,10 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
         ++s->n_accepted;
         double *f_new = K[DOP853_STAGES];
         eval(&f, t + h, y_new, f_new);
-        /* Hairer's stiffness test: y_stage and y_new both approximate y(t + h) */
-        if (c->stiff_test_every > 0 && (s->n_accepted % c->stiff_test_every == 0 || s->stiff_count > 0)) {
+        /* Hairer's stiffness test: y_stage and y_new both approximate y(t + h); not on a step shortened
+         * to a kink (its h |lambda| would say "not stiff" about a step the controller did not choose) */
+        if (c->stiff_test_every > 0 && landing == 0
+            && (s->n_accepted % c->stiff_test_every == 0 || s->stiff_count > 0)) {
             double num = 0, den = 0;
             for (long long i = 0; i < n; ++i) {
                 double df = f_new[i] - K[DOP853_STAGES - 1][i], dy = y_new[i] - y_stage[i];
@@ -283,7 +360,21 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
         memcpy(x, y_new, (size_t)n * sizeof(double));
         memcpy(K[0], f_new, (size_t)n * sizeof(double));
         t = t_new;
-        if (reject) h_new = min_d(h_new, h);   /* no growth right after a rejection */
+        if (landing == 1) {                   /* short of the zero: onto it by the slope, then on */
+            double gap = -x[kink] / K[0][kink];
+            if (gap > 1e3 * fabs(t) * UROUND && gap < KINK_SNAP_MAX * h_unlanded) {
+                h_new = gap;
+                landing = 2;
+            } else {
+                h_new = h_unlanded;
+                landing = 0;
+            }
+        } else if (landing == 2) {            /* on the kink: the step the smooth solution allowed */
+            h_new = h_unlanded;
+            landing = 0;
+        } else if (reject) {
+            h_new = min_d(h_new, h);          /* no growth right after a rejection */
+        }
         reject = 0;
         h = min_d(fabs(h_new), h_max);
         if (status != RT_DOP853_DONE) break;

@@ -43,16 +43,20 @@ typedef struct {
     long long speed_first, speed_count;
     double cos_pitch_limit;   /* sanity: |cos x[pitch_index]| >= cos_pitch_limit; pitch_index < 0: off */
     long long pitch_index;
+    long long kink_first, kink_count; /* states where the right side has a kink at x[i] = 0 (e.g. |v| v of
+                                       * quadratic damping): a rejected step across such a zero is retried
+                                       * up to it (located on the step's cubic Hermite); kink_count 0: off */
 } rt_dop853_config;
 
 typedef struct {
     double t;                 /* time of x (in/out) */
     double h;                 /* next step size to try (in/out); <= 0: Hairer's initial guess */
     double facold;            /* error of the last accepted step (step-size controller memory) */
-    double h_lambda;          /* last estimate of h |lambda| from the stiffness test */
+    double h_lambda;          /* last estimate of h |lambda| from the stiffness test; < 0: none yet */
     long long stiff_count;    /* Hairer's iasti: stiff indications in a row (in/out) */
     long long non_stiff_count;/* Hairer's nonsti (in/out) */
     long long n_accepted, n_rejected, n_rhs, n_stiff_detections; /* running totals (in/out) */
+    long long n_kink_landings; /* rejected steps retried up to a kink state's zero (running total) */
     long long status;         /* enum rt_dop853_status (out) */
     long long n_out;          /* grid points written by this call (out) */
     long long bad_index;      /* component named by NOT_FINITE / SPEED (out) */
