@@ -213,7 +213,7 @@ def sci(x: float) -> str:
     return text
 
 
-def figure(data, errors, path):
+def figure(data, path):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -221,7 +221,8 @@ def figure(data, errors, path):
 
     fig, axes = plt.subplots(1, len(CONFIGS), figsize=(11, 4), sharey=True)
     for ax, name in zip(np.atleast_1d(axes), CONFIGS):
-        for key, (t, err) in errors[name].items():
+        for key, curve in data["error_curves"][name].items():
+            t, err = np.asarray(curve["t"]), np.asarray(curve["err"])
             ax.semilogy(np.maximum(t, 1e-3), np.maximum(err, 1e-16), label=data["runs"][name][key]["label"], lw=1)
         ax.set_xscale("log")
         ax.set_title(f"{name}: max |eta - eta_ref| (m or rad)")
@@ -235,100 +236,126 @@ def figure(data, errors, path):
     plt.close(fig)
 
 
-def main(argv=None):
+def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="2 s of each config, one timing round")
     parser.add_argument("--reps", type=int, default=3, help="timing rounds (cvodes and auto alternating)")
     parser.add_argument("--duration", type=float, help="simulate only this many seconds (implies --quick's files)")
     parser.add_argument("--cache-dir", help="compiled-C cache (default: the usual one)")
     parser.add_argument("--only", choices=CONFIGS, help="run one config and save its part (run both at once "
-                        "on a shared machine, then --render merges them)")
+                        "on a shared machine, then --report-only merges them)")
     parser.add_argument("--skip", nargs="*", default=[], metavar="KEY",
                         help="leave out these runs (e.g. reference_tight, the slowest; the reference is needed)")
-    parser.add_argument("--render", action="store_true",
-                        help="only re-render stiff.md and the figure from the saved stiff.json and errors")
+    parser.add_argument("--report-only", "--render", dest="report_only", action="store_true",
+                        help="do not measure: re-render stiff.md, the figure and the README block from the saved "
+                             "stiff.json (or its --only parts)")
     parser.add_argument("--timing", action="store_true",
                         help="only the timing rounds (and the tuned rows): the accuracy part of the saved "
                              "stiff.json is kept; stiff.md, stiff_readme.md and the README block re-rendered")
     args = parser.parse_args(argv)
     args.quick = args.quick or args.duration is not None
-    duration = args.duration if args.duration is not None else (2.0 if args.quick else None)
-    reps = 1 if args.quick else args.reps
-    suffix = "_quick" if args.quick else ""
+    args.duration = args.duration if args.duration is not None else (2.0 if args.quick else None)
+    args.reps = 1 if args.quick else args.reps
+    args.suffix = "_quick" if args.quick else ""
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
     out_dir = HERE / "results"
     out_dir.mkdir(exist_ok=True)
-
-    if args.render or args.timing:
-        data, errors = load_saved(out_dir, suffix)
+    if args.report_only or args.timing:
+        data = load_saved(out_dir, args.suffix)
         if args.timing:
-            data["machine"]["timing_load_average_at_start"] = list(os.getloadavg())
-            for name in CONFIGS:
-                print(f"== {name}: timing cvodes vs auto at 1e-10, {reps} round(s) ...", flush=True)
-                data["timing"][name] = timing(name, reps, duration, args.cache_dir)
-                _say_timing(data["timing"][name])
-            data["machine"]["timing_load_average_at_end"] = list(os.getloadavg())
-            (out_dir / f"stiff{suffix}.json").write_text(json.dumps(data, indent=1, default=float))
-        render(data, errors, out_dir, suffix)
+            retime(data, args)
+            (out_dir / f"stiff{args.suffix}.json").write_text(json.dumps(data, indent=1, default=float))
+        render(data, out_dir, args.suffix)
         return
-    data = {"labels": {}, "runs": {}, "timing": {}, "quick": args.quick, "duration": duration or 65.0,
-            "step_budget": STEP_BUDGET,
+    data = {"labels": {}, "runs": {}, "timing": {}, "error_curves": {}, "quick": args.quick,
+            "duration": args.duration or 65.0, "step_budget": STEP_BUDGET,
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                         "load_average_at_start": list(os.getloadavg())}}
-    errors = {}
     for name in ([args.only] if args.only else CONFIGS):
         print(f"== {name}", flush=True)
-        runs, traj = {}, {}
-        for key, label, integrator, tol, bdf_tol in variants(args.quick):
-            if key in args.skip:
-                continue
-            data["labels"][f"{name}/{key}"] = label
-            start = time.perf_counter()
-            config, results, metrics = run(name, integrator, tol, bdf_tol, duration, args.cache_dir)
-            wall = time.perf_counter() - start
-            traj[key] = results
-            runs[key] = {"label": label, "status": results.status, "message": results.message,
-                         "simulate_s": results.timings["simulate"], "wall_s": wall,
-                         "final_x": results.x[-1].tolist(), "metrics": metrics,
-                         "integrator": results.integrator_log, "conclusions": conclusions(name, config, results,
-                                                                                          metrics)}
-            print(f"  {label:50s} {results.status:9s} simulate {results.timings['simulate']:7.2f} s", flush=True)
-        # the reference, or where BDF at its tolerance stalls (t + h = t), the tightest run that completed
-        ref_key = next(k for k in ("reference", "reference_tight", "auto_1e-12", "auto_1e-11", "auto_1e-10")
-                       if k in traj and traj[k].status == "completed")
-        data.setdefault("reference_used", {})[name] = {"key": ref_key, "label": runs[ref_key]["label"]}
-        ref = traj[ref_key]
-        errors[name] = {}
-        for key, results in traj.items():
-            r = runs[key]
-            n = min(len(results.t), len(ref.t))
-            sep, err = separation(ref.t[:n], results.eta[:n], ref.eta[:n])
-            r["separation_s"] = sep
-            if key != ref_key:
-                errors[name][key] = (ref.t[:n], err)
-            if results.status == "completed" and key != ref_key:
-                r["final_eta_error"] = float(np.abs(results.eta[-1] - ref.eta[-1]).max())
-                r["final_v_error"] = float(np.abs(results.v[-1] - ref.v[-1]).max())
-                r["final_theta_hat_rel_error"] = float(np.max(np.abs(results.theta_hat[-1] - ref.theta_hat[-1])
-                                                              / np.abs(ref.theta_hat[-1])))
-            settle_ref = {k: v["settle_s"] for k, v in runs[ref_key]["metrics"]["region_functions"].items()}
-            r["settle_s"] = {k: v["settle_s"] for k, v in r["metrics"]["region_functions"].items()}
-            r["settle_diff_s"] = {k: (None if (v is None or settle_ref[k] is None) else v - settle_ref[k])
-                                  for k, v in r["settle_s"].items()}
-        data["runs"][name] = runs
-        print(f"  timing cvodes vs auto at 1e-10, {reps} round(s) ...", flush=True)
-        data["timing"][name] = timing(name, reps, duration, args.cache_dir)
+        accuracy_runs(name, args, data)
+        print(f"  timing cvodes vs auto at 1e-10, {args.reps} round(s) ...", flush=True)
+        data["timing"][name] = timing(name, args.reps, args.duration, args.cache_dir)
         _say_timing(data["timing"][name])
         data["machine"]["load_average_at_end"] = list(os.getloadavg())
-
     part = f".{args.only}" if args.only else ""
-    (out_dir / f"stiff{suffix}{part}.json").write_text(json.dumps(data, indent=1, default=float))
-    np.savez_compressed(out_dir / f"stiff_errors{suffix}{part}.npz",
-                        **{f"{name}|{key}|{part}": arr for name, d in errors.items() for key, (t, e) in d.items()
-                           for part, arr in (("t", t), ("err", e))})
+    (out_dir / f"stiff{args.suffix}{part}.json").write_text(json.dumps(data, indent=1, default=float))
     if args.only:
-        print(f"wrote the {args.only} part; render both with --render")
+        print(f"wrote the {args.only} part; render both with --report-only")
         return
-    render(data, errors, out_dir, suffix)
+    render(data, out_dir, args.suffix)
+
+
+def retime(data, args) -> None:
+    """The timing rounds of ``--timing`` into ``data`` (its accuracy part is kept)."""
+    data["machine"]["timing_load_average_at_start"] = list(os.getloadavg())
+    for name in CONFIGS:
+        print(f"== {name}: timing cvodes vs auto at 1e-10, {args.reps} round(s) ...", flush=True)
+        data["timing"][name] = timing(name, args.reps, args.duration, args.cache_dir)
+        _say_timing(data["timing"][name])
+    data["machine"]["timing_load_average_at_end"] = list(os.getloadavg())
+
+
+def accuracy_runs(name, args, data) -> None:
+    """Every variant of ``name`` (but ``--skip``), compared with its reference, into ``data``."""
+    runs, traj = {}, {}
+    for key, label, integrator, tol, bdf_tol in variants(args.quick):
+        if key in args.skip:
+            continue
+        data["labels"][f"{name}/{key}"] = label
+        start = time.perf_counter()
+        config, results, metrics = run(name, integrator, tol, bdf_tol, args.duration, args.cache_dir)
+        wall = time.perf_counter() - start
+        traj[key] = results
+        runs[key] = {"label": label, "status": results.status, "message": results.message,
+                     "simulate_s": results.timings["simulate"], "wall_s": wall,
+                     "final_x": results.x[-1].tolist(), "metrics": metrics,
+                     "integrator": results.integrator_log, "conclusions": conclusions(name, config, results, metrics)}
+        print(f"  {label:50s} {results.status:9s} simulate {results.timings['simulate']:7.2f} s", flush=True)
+    # the reference, or where BDF at its tolerance stalls (t + h = t), the tightest run that completed
+    ref_key = next(k for k in ("reference", "reference_tight", "auto_1e-12", "auto_1e-11", "auto_1e-10")
+                   if k in traj and traj[k].status == "completed")
+    data.setdefault("reference_used", {})[name] = {"key": ref_key, "label": runs[ref_key]["label"]}
+    data["error_curves"][name] = compare_to_reference(runs, traj, ref_key)
+    data["runs"][name] = runs
+
+
+def compare_to_reference(runs, traj, ref_key) -> dict:
+    """Final-state errors, separation and settle-time differences of every run against ``ref_key``
+    (into ``runs``); returns the eta error curves for the figure, thinned to ~1,000 points."""
+    ref = traj[ref_key]
+    curves = {}
+    settle_ref = {k: v["settle_s"] for k, v in runs[ref_key]["metrics"]["region_functions"].items()}
+    for key, results in traj.items():
+        r = runs[key]
+        n = min(len(results.t), len(ref.t))
+        r["separation_s"], err = separation(ref.t[:n], results.eta[:n], ref.eta[:n])
+        if key != ref_key:
+            curves[key] = thin_curve(ref.t[:n], err)
+        if results.status == "completed" and key != ref_key:
+            r["final_eta_error"] = float(np.abs(results.eta[-1] - ref.eta[-1]).max())
+            r["final_v_error"] = float(np.abs(results.v[-1] - ref.v[-1]).max())
+            r["final_theta_hat_rel_error"] = float(np.max(np.abs(results.theta_hat[-1] - ref.theta_hat[-1])
+                                                          / np.abs(ref.theta_hat[-1])))
+        r["settle_s"] = {k: v["settle_s"] for k, v in r["metrics"]["region_functions"].items()}
+        r["settle_diff_s"] = {k: (None if (v is None or settle_ref[k] is None) else v - settle_ref[k])
+                              for k, v in r["settle_s"].items()}
+    return curves
+
+
+def thin_curve(t, err, points: int = 1000) -> dict:
+    """(t, err) on ~``points`` log-spaced bins of the sample index, each bin's largest error (the figure's
+    log axes show every spike), as lists for stiff.json."""
+    if len(t) <= points:
+        return {"t": [float(v) for v in t], "err": [float(v) for v in err]}
+    edges = np.unique(np.geomspace(1, len(t), points).astype(int))
+    edges = np.r_[0, edges[edges < len(t)], len(t)]
+    idx = [lo + int(np.argmax(err[lo:hi])) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
+    return {"t": [float(t[i]) for i in idx], "err": [float(err[i]) for i in idx]}
 
 
 def _say_timing(tm):
@@ -337,7 +364,8 @@ def _say_timing(tm):
 
 
 def load_saved(out_dir, suffix):
-    """The saved data and error curves: stiff.json, or the merged --only parts."""
+    """The saved data: stiff.json, or the merged --only parts (newer than it).  Data written before the
+    error curves moved into stiff.json gets them from its stiff_errors.npz."""
     parts = [out_dir / f"stiff{suffix}.{name}.json" for name in CONFIGS]
     whole = out_dir / f"stiff{suffix}.json"
     if all(p.exists() for p in parts) and (not whole.exists() or min(p.stat().st_mtime for p in parts)
@@ -345,21 +373,20 @@ def load_saved(out_dir, suffix):
         datas = [json.loads(p.read_text()) for p in parts]
         data = datas[0]
         for other in datas[1:]:
-            for key in ("labels", "runs", "timing", "reference_used"):
+            for key in ("labels", "runs", "timing", "reference_used", "error_curves"):
                 data.setdefault(key, {}).update(other.get(key, {}))
             data["machine"]["load_average_at_end"] = other["machine"]["load_average_at_end"]
-        files = [out_dir / f"stiff_errors{suffix}.{name}.npz" for name in CONFIGS]
     else:
-        data = json.loads((out_dir / f"stiff{suffix}.json").read_text())
-        files = [out_dir / f"stiff_errors{suffix}.npz"]
-    errors = {name: {} for name in CONFIGS}
-    for path in files:
-        saved = np.load(path)
+        data = json.loads(whole.read_text())
+    if "error_curves" not in data:
+        data["error_curves"] = {name: {} for name in CONFIGS}
+        saved = np.load(out_dir / f"stiff_errors{suffix}.npz")
         for k in saved.files:
             name, key, part = k.split("|")
-            errors[name].setdefault(key, [None, None])[0 if part == "t" else 1] = saved[k]
-    (out_dir / f"stiff{suffix}.json").write_text(json.dumps(data, indent=1, default=float))
-    return data, errors
+            if part == "t":
+                data["error_curves"][name][key] = thin_curve(saved[k], saved[f"{name}|{key}|err"])
+    whole.write_text(json.dumps(data, indent=1, default=float))
+    return data
 
 
 def robust_conclusions(data):
@@ -386,7 +413,7 @@ def robust_conclusions(data):
 
 
 
-def render(data, errors, out_dir, suffix):
+def render(data, out_dir, suffix):
     """stiff.md (from the template), the figure, the README rows and (full runs) the README block."""
     for name in CONFIGS:          # data of an older run: its reference is the reference run
         data.setdefault("reference_used", {}).setdefault(name, {"key": "reference",
@@ -396,7 +423,7 @@ def render(data, errors, out_dir, suffix):
     data["settle_same"] = {name: all(r["settle_s"] == data["runs"][name][data["reference_used"][name]["key"]]["settle_s"]
                                      for r in data["runs"][name].values() if r["status"] == "completed")
                            for name in CONFIGS}
-    figure(data, errors, out_dir / f"stiff_error{suffix}.png")
+    figure(data, out_dir / f"stiff_error{suffix}.png")
     import jinja2
 
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(HERE / "templates"), undefined=jinja2.StrictUndefined,
