@@ -203,8 +203,8 @@ def test_the_stiffness_test_fires_where_the_jacobian_puts_dop853_at_its_stabilit
 def _dop853_real_stability_edge() -> float:
     """Where |R(-r)| of DOP853 first exceeds 1 on the negative real axis, R from the tableau's A and b
     (read from the C header)."""
-    from importlib import resources
     import re
+    from importlib import resources
 
     text = (resources.files("regiontrack") / "csrc" / "dop853_tableau.h").read_text()
     body = re.search(r"dop853_a\[16\]\[16\] = \{(.*?)\};", text, re.S).group(1)
