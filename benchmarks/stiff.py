@@ -249,6 +249,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--report-only", "--render", dest="report_only", action="store_true",
                         help="do not measure: re-render stiff.md, the figure and the README block from the saved "
                              "stiff.json (or its --only parts)")
+    parser.add_argument("--previous-reference", metavar="JSON",
+                        help="a stiff.json of an earlier run: its references' final states are compared with "
+                             "this data's (stored in stiff.json, shown in stiff.md)")
     parser.add_argument("--timing", action="store_true",
                         help="only the timing rounds (and the tuned rows): the accuracy part of the saved "
                              "stiff.json is kept; stiff.md, stiff_readme.md and the README block re-rendered")
@@ -268,6 +271,9 @@ def main(argv=None):
         data = load_saved(out_dir, args.suffix)
         if args.timing:
             retime(data, args)
+        if args.previous_reference:
+            compare_references(data, json.loads(Path(args.previous_reference).read_text()), args.previous_reference)
+        if args.timing or args.previous_reference:
             (out_dir / f"stiff{args.suffix}.json").write_text(json.dumps(data, indent=1, default=float))
         render(data, out_dir, args.suffix)
         return
@@ -298,6 +304,20 @@ def retime(data, args) -> None:
         data["timing"][name] = timing(name, args.reps, args.duration, args.cache_dir)
         _say_timing(data["timing"][name])
     data["machine"]["timing_load_average_at_end"] = list(os.getloadavg())
+
+
+def compare_references(data, previous, source: str) -> None:
+    """Final-state differences of each config's reference to the reference of ``previous`` (an earlier
+    stiff.json), into data["previous_reference"]."""
+    for name in CONFIGS:
+        old = previous["runs"][name][previous.get("reference_used", {}).get(name, {}).get("key", "reference")]
+        new = data["runs"][name][data["reference_used"][name]["key"]]
+        a, b = np.asarray(new["final_x"]), np.asarray(old["final_x"])
+        theta = slice(12, None)
+        data.setdefault("previous_reference", {})[name] = {
+            "label": old["label"], "source": source, "final_x": old["final_x"],
+            "eta_difference": float(np.abs(a[:6] - b[:6]).max()), "v_difference": float(np.abs(a[6:12] - b[6:12]).max()),
+            "theta_hat_rel_difference": float(np.max(np.abs(a[theta] - b[theta]) / np.abs(b[theta])))}
 
 
 def accuracy_runs(name, args, data) -> None:
