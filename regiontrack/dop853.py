@@ -317,25 +317,35 @@ class HybridStepper:
         return xf[-1].copy(), len(grid)
 
     def _bdf_by_interval(self, x, grid, rows, done):
-        """CVODES failed somewhere in grid[done:]: again one output interval at a time, up to the one
-        it fails in, which DOP853 integrates with its stiffness test off (then BDF goes on)."""
-        t = self.dop.state.t
+        """CVODES failed somewhere in grid[done:]: again from one output interval, doubling the span of
+        each call after one that succeeds (back to long calls past the trouble); a failed span is redone
+        from one interval, and a single interval that fails is integrated by DOP853 with its stiffness
+        test off, after which BDF goes on the same way to the end of the chunk."""
+        t, span = self.dop.state.t, 1
         while done < len(grid):
+            stop = min(done + span, len(grid))
             try:
-                xf = self._cvodes(x, t, grid[done:done + 1])
+                xf = self._cvodes(x, t, grid[done:stop])
             except RuntimeError as exc:
+                if span > 1:
+                    self.retries[-1]["spans_redone"] = self.retries[-1].get("spans_redone", 0) + 1
+                    span = 1
+                    continue
                 failure = _cvodes_failure(exc)
                 self.switches.append(Switch(t, "dop853", (
                     f"CVODES BDF failed between t = {t:.9g} s and {grid[done]:.9g} s ({failure}); DOP853 "
                     "integrates that interval")))
                 self.rescues += 1
-                written, x_end = self._rescue(x, t, grid[done:done + 1], rows, failure)
+                written, x = self._rescue(x, t, grid[done:done + 1], rows, failure)
                 rows.append(np.column_stack([written, grid[done:done + 1]]))
                 self.switches.append(Switch(float(grid[done]), "bdf", "past the interval where CVODES BDF failed"))
-                return x_end, done + 1
-            rows.append(np.column_stack([xf, grid[done:done + 1]]))
-            x, t, done = xf[-1].copy(), float(grid[done]), done + 1
+                t, done = float(grid[done]), done + 1
+                self.dop.state.t = t
+                continue
+            rows.append(np.column_stack([xf, grid[done:stop]]))
+            x, t, done = xf[-1].copy(), float(grid[stop - 1]), stop
             self.dop.state.t = t
+            span *= 2
         return x, done
 
     def _rescue(self, x, t: float, interval: np.ndarray, rows, failure: str):

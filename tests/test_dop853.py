@@ -359,6 +359,24 @@ def test_auto_hands_over_when_one_method_fails_and_stops_only_when_both_do(jump,
     assert back["to"] == "bdf" and back["t_s"] == pytest.approx(0.61)
     np.testing.assert_allclose(rows[:, :2], exact(rows[:, -1]), rtol=1e-8, atol=1e-9)
 
+    # a long CVODES call fails where short ones do not (the by-interval retry of a 200,000-step budget):
+    # BDF goes back to long calls (spans doubling) instead of one call per interval to the chunk's end
+    calls = []
+
+    def failing_long(self, x, t_start, times):
+        calls.append((t_start, len(times)))
+        if t_start < 0.605 < times[-1] and len(times) > 10:
+            raise RuntimeError('CVode returned "CV_TOO_MUCH_WORK" (injected)')
+        return real(self, x, t_start, times)
+
+    monkeypatch.setattr(HybridStepper, "_cvodes", failing_long)
+    stepper = _jump_stepper(lib)
+    rows = _run_chunks(stepper)
+    in_chunk = [c for c in calls if 0.5 <= c[0] < 0.75]
+    assert stepper.report()["bdf"]["intervals_rescued_by_dop853"] == 0 and len(in_chunk) <= 7, in_chunk
+    assert sum(n for _, n in in_chunk[1:]) == 25                  # after the failed call, each interval once
+    np.testing.assert_allclose(rows[:, :2], exact(rows[:, -1]), rtol=1e-8, atol=1e-9)
+
     # CVODES fails everywhere: the jump's interval, where DOP853's step collapses too, is crossed at a
     # looser tolerance (and says so); every later interval goes to DOP853
     monkeypatch.setattr(HybridStepper, "_cvodes", lambda self, x, t_start, times: (_ for _ in ()).throw(
