@@ -19,9 +19,7 @@ FUNCTION_LINES = 80
 
 #: "path" (a module over MODULE_LINES) or "path:Qualified.name" (a function over FUNCTION_LINES),
 #: each with its owner; delete an entry once it is split
-ALLOWLIST = {
-    "benchmarks/stiff.py:main",                             # issue17
-}
+ALLOWLIST: set[str] = set()
 
 
 def _modules() -> Iterator[Path]:
