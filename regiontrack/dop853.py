@@ -46,8 +46,13 @@ SAFETY, FAC_MIN, FAC_MAX = 0.9, 0.333, 6.0
 #: time at the same steps and setups).  CasADi's "qr" takes ~10-15 % less CPU per BDF step on paper_pipe
 #: at 1e-10, but at 1e-12 it runs into CVODES' step budget where csparse does not
 BDF_OPTIONS = {"linear_solver": "csparse", "newton_scheme": "direct", "always_recalculate_jacobian": False}
-#: a DOP853 probe that runs this many steps without a stiff verdict means "not stiff any more"
+#: a DOP853 probe that runs this many steps without a stiff verdict means "not stiff any more" ...
 PROBE_STEPS = 400
+#: ... if none of its steps came near DOP853's stability limit (h |lambda| <= this, half of Hairer's 6.1):
+#: at a tight tolerance (1e-14) the accuracy-limited step of a stiff stretch is itself at h |lambda| ~ 2..6,
+#: where Hairer's test can go hundreds of steps without a verdict (paper_pipe's reference then spent
+#: 1.8 s of simulated time, 6e6 steps, in DOP853 at the stability limit)
+PROBE_GONE_H_LAMBDA = 3.05
 #: where both methods fail in one output interval, DOP853 crosses it at rtol/atol times these (<= 1e-6),
 #: each try with this step budget (an output interval of stiff stretch takes ~4e5 stability-limited steps)
 RESCUE_LOOSENING = (1e2, 1e4)
@@ -86,6 +91,7 @@ class _State(ctypes.Structure):
                 ("non_stiff_count", ctypes.c_longlong), ("n_accepted", ctypes.c_longlong),
                 ("n_rejected", ctypes.c_longlong), ("n_rhs", ctypes.c_longlong),
                 ("n_stiff_detections", ctypes.c_longlong), ("n_kink_landings", ctypes.c_longlong),
+                ("h_lambda_max", ctypes.c_double),
                 ("status", ctypes.c_longlong),
                 ("n_out", ctypes.c_longlong), ("bad_index", ctypes.c_longlong), ("bad_value", ctypes.c_double)]
 
@@ -206,6 +212,7 @@ class HybridStepper:
         self.bdf_rhs = 0
         self.bdf_jacobians = 0
         self.probes = 0
+        self.probes_near_limit = 0              # probes without a verdict whose steps reached h |lambda| > 3.05
         self.rescues = 0                        # output intervals DOP853 integrated for a failed CVODES
         self.retries: list[dict] = []           # BDF calls over a chunk that failed and were redone by interval
         self._dae = library["cvodes_rhs"] if self.switching else None
@@ -245,10 +252,12 @@ class HybridStepper:
                     f"Hairer's stiffness test: h |lambda| = {self.dop.state.h_lambda:.3g} > 6.1 on 15 accepted "
                     f"steps (h = {self.dop.state.h:.3g} s)")))
             self.method = "bdf"
+        elif probe and status in (0, 6) and self.dop.state.h_lambda_max > PROBE_GONE_H_LAMBDA:
+            self.probes_near_limit += 1                         # no verdict, but steps at the stability limit
         elif probe and status in (0, 6):                        # the budget or the chunk ran out, never stiff
             self.switches.append(Switch(t_before, "dop853", (
-                f"stiffness gone: {self.dop.state.n_accepted - before} DOP853 steps without a stiff verdict "
-                f"(last h |lambda| = {self.dop.state.h_lambda:.3g})")))
+                f"stiffness gone: {self.dop.state.n_accepted - before} DOP853 steps without a stiff verdict, "
+                f"h |lambda| at most {self.dop.state.h_lambda_max:.3g}")))
             self.method = "dop853"
         elif status == 5 and self.switching:                    # DOP853's step collapsed: BDF goes on from t
             if not probe:                                       # (a probe that collapses: stay with BDF)
@@ -384,6 +393,7 @@ class HybridStepper:
         if self.switching:
             report["bdf"] = {"steps": self.bdf_steps, "rhs_evaluations": self.bdf_rhs,
                              "jacobian_setups": self.bdf_jacobians, "stiffness_probes": self.probes,
+                             "probes_at_the_stability_limit": self.probes_near_limit,
                              "retried_by_interval": self.retries, "intervals_rescued_by_dop853": self.rescues}
         return report
 

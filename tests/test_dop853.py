@@ -218,8 +218,10 @@ def _dop853_real_stability_edge() -> float:
     return float(r[np.argmax([amplification(-v) > 1 for v in r])])
 
 
-def test_auto_switches_to_bdf_when_stiff_and_back_when_the_stiffness_is_gone(cache_dir):
-    """y' = -lambda(t) (y - sin t), lambda from 1e5 down to 1 near t = 1: BDF while stiff, DOP853 after."""
+def test_auto_switches_to_bdf_when_stiff_and_back_when_the_stiffness_is_gone(cache_dir, monkeypatch):
+    """y' = -lambda(t) (y - sin t), lambda from 1e5 down to 1 near t = 1: BDF while stiff, DOP853 after
+    (a probe without a stiff verdict whose steps reached PROBE_GONE_H_LAMBDA keeps BDF: with that bound
+    at 0 nothing switches back, and the result is as accurate)."""
     def lam(t):
         return 1 + 0.5e5 * (1 - ca.tanh(20 * (t - 1)))
     lib = _library(_function("fading", 1, lambda t, x: -lam(t) * (x - ca.sin(t))), "rt_test_fading", cache_dir,
@@ -243,6 +245,17 @@ def test_auto_switches_to_bdf_when_stiff_and_back_when_the_stiffness_is_gone(cac
     ref = solve_ivp(lambda t, y: -(1 + 0.5e5 * (1 - np.tanh(20 * (t - 1)))) * (y - np.sin(t)), (0, 3), [0.0],
                     method="Radau", rtol=1e-12, atol=1e-12, t_eval=rows[:, -1]).y[0]
     assert np.abs(rows[:, 0] - ref).max() < 1e-6
+    assert report["bdf"]["probes_at_the_stability_limit"] == 0
+
+    monkeypatch.setattr("regiontrack.dop853.PROBE_GONE_H_LAMBDA", 0.0)
+    stepper = HybridStepper(lib, sim, 1, 50, ["y"], speed_states=(0, 0), pitch_index=-1)
+    xt, rows = np.array([0.0, 0.0]), []
+    for _ in range(6):
+        rows.append(stepper(xt))
+        xt = rows[-1][-1]
+    report = stepper.report()
+    assert [s["to"] for s in report["switches"]] == ["bdf"] and report["bdf"]["probes_at_the_stability_limit"] >= 2
+    assert np.abs(np.vstack(rows)[:, 0] - ref).max() < 1e-6
 
 
 def test_rk4_stability_at_t0_matches_what_rk4_does():

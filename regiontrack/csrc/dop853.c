@@ -292,6 +292,7 @@ int rt_dop853_run(const rt_dop853_config *c, rt_dop853_state *s, double *x, cons
                 den += dy * dy;
             }
             if (den > 0) s->h_lambda = fabs(h) * sqrt(num / den);
+            if (den > 0 && s->h_lambda > s->h_lambda_max) s->h_lambda_max = s->h_lambda;
             if (den > 0 && s->h_lambda > HAIRER_STIFF_H_LAMBDA) {
                 s->non_stiff_count = 0;
                 if (++s->stiff_count == HAIRER_STIFF_IN_A_ROW) {

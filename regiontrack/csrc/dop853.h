@@ -57,6 +57,7 @@ typedef struct {
     long long non_stiff_count;/* Hairer's nonsti (in/out) */
     long long n_accepted, n_rejected, n_rhs, n_stiff_detections; /* running totals (in/out) */
     long long n_kink_landings; /* rejected steps retried up to a kink state's zero (running total) */
+    double h_lambda_max;      /* largest h_lambda since the state was made (in/out) */
     long long status;         /* enum rt_dop853_status (out) */
     long long n_out;          /* grid points written by this call (out) */
     long long bad_index;      /* component named by NOT_FINITE / SPEED (out) */
