@@ -285,14 +285,14 @@ def test_divergence_names_the_vehicle():
     system = fleet("shrinking_sphere")
     sim = FleetSimulator(system, progress=False)
     clean = np.r_[system.x0, 0.0]
-    assert sim._first_divergent(np.vstack([clean, clean])) == (None, "")
+    assert sim.first_divergent(np.vstack([clean, clean])) == (None, "")
     for column, value, words in ((2 * system.vehicle_nx + 7, np.nan, "vehicle 2: a state became non-finite"),
                                  (system.vehicle_nx + 8, 1e9, "vehicle 1: a velocity exceeds"),
                                  (system.vehicle_nx + 4, np.pi / 2, "vehicle 1: its pitch"),
                                  (0, 1e6, "vehicle 0: it is")):
         bad = clean.copy()
         bad[column] = value
-        row, reason = sim._first_divergent(np.vstack([clean, bad]))
+        row, reason = sim.first_divergent(np.vstack([clean, bad]))
         assert row == 1 and reason.startswith(words), reason
 
 

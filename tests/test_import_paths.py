@@ -22,7 +22,6 @@ OLD_NAMES = {
         "VELOCITY_NAMES", "BUILD_FLAGS", "STOP_SIGNALS", "Results", "Simulator", "ZeroCopyCall",
         "state_names", "rk4_update", "rk4_step", "step_watch", "rollout_function", "output_function",
         "cvodes_rhs", "simulate",
-        "_advice", "_progress_enabled",   # private, but imported by regiontrack.sweep
     ],
 }
 

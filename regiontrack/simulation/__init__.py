@@ -12,12 +12,10 @@ computed.
 
 from ..results import Results
 from .checks import VELOCITY_NAMES, Divergence, integrator_advice, state_names
-from .checks import _advice as _advice  # private: regiontrack.sweep imports it from here (for now)
 from .cvodes import CvodesChunks
 from .functions import cvodes_rhs, output_function, rk4_step, rk4_update, rollout_function, step_watch
 from .protocol import SimulatedSystem
 from .runtime import STOP_SIGNALS, ZeroCopyCall, progress_enabled
-from .runtime import _progress_enabled as _progress_enabled  # private: as _advice
 from .simulator import BUILD_FLAGS, Simulator, simulate
 
 __all__ = [

@@ -154,7 +154,3 @@ def integrator_advice(sim: SimulationConfig) -> str:
         return (f"Try a smaller simulation.step (now {sim.step:g} s) or the stiff integrator "
                 "(simulation.integrator: cvodes); the paper's gains need the latter")
     return f"Try tighter simulation.rtol/atol (now {sim.rtol:g}/{sim.atol:g}) or a larger max_num_steps"
-
-
-#: the name regiontrack.sweep imports (kept until it uses :meth:`Simulator.check_chunk`)
-_advice = integrator_advice

@@ -19,8 +19,6 @@ def progress_enabled() -> bool:
     return sys.stderr.isatty() and not os.environ.get("CI")
 
 
-_progress_enabled = progress_enabled   # the name regiontrack.sweep imports (until it uses progress_enabled)
-
 
 class ZeroCopyCall:
     """Call a ``casadi.Function`` on preallocated NumPy arrays through its buffer interface.

@@ -319,16 +319,6 @@ class Simulator:
             assert self._reference_value is not None
             return self._reference_value.full().T[:len(times)]
 
-    # the names regiontrack.sweep uses (kept until it calls check_chunk and evaluate_outputs)
-    def _first_divergent(self, chunk: np.ndarray, previous_pitch: float | None = None):
-        return self.first_divergent(chunk, previous_pitch)
-
-    def _first_failed_step(self, take: int):
-        return self.first_failed_step(self._step_watch, take)
-
-    def _outputs(self, library: CompiledLibrary, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
-        return self._evaluate(library, t, x, None)
-
     # -- outputs
     def evaluate_outputs(self, t: np.ndarray, x: np.ndarray, p=None) -> dict[str, np.ndarray]:
         """Every output (:func:`output_function`, or the system's own) at samples ``t`` (n,) and
