@@ -31,7 +31,7 @@ test: $(STAMP) embedded-tools
 
 # ruff check (rules in pyproject.toml) and mypy on regiontrack/
 lint: $(STAMP)
-	$(VENV)/bin/ruff check regiontrack
+	$(VENV)/bin/ruff check regiontrack benchmarks scripts
 	$(VENV)/bin/mypy
 
 clean:

@@ -41,10 +41,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
+from _speed.scaling import region_config  # noqa: E402  (speed.py's sections live in benchmarks/_speed/)
+
 import regiontrack as rt  # noqa: E402
 from regiontrack.compiled import compile_functions  # noqa: E402
 from regiontrack.simulation import BUILD_FLAGS, Simulator  # noqa: E402
-from _speed.scaling import region_config  # noqa: E402  (speed.py's sections live in benchmarks/_speed/)
 
 #: issue 17's targets at 64 box regions: wall time [s] of the -O3 build and of --fast-build
 TARGET_S = {"now": 3.5, "fast": 1.5}

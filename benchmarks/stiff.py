@@ -316,7 +316,8 @@ def compare_references(data, previous, source: str) -> None:
         theta = slice(12, None)
         data.setdefault("previous_reference", {})[name] = {
             "label": old["label"], "source": source, "final_x": old["final_x"],
-            "eta_difference": float(np.abs(a[:6] - b[:6]).max()), "v_difference": float(np.abs(a[6:12] - b[6:12]).max()),
+            "eta_difference": float(np.abs(a[:6] - b[:6]).max()),
+            "v_difference": float(np.abs(a[6:12] - b[6:12]).max()),
             "theta_hat_rel_difference": float(np.max(np.abs(a[theta] - b[theta]) / np.abs(b[theta])))}
 
 
@@ -440,7 +441,8 @@ def render(data, out_dir, suffix):
                                                                 "label": data["runs"][name]["reference"]["label"]})
     robust_conclusions(data)
     data["verdicts"] = verdicts(data)
-    data["settle_same"] = {name: all(r["settle_s"] == data["runs"][name][data["reference_used"][name]["key"]]["settle_s"]
+    reference_settle = {name: data["runs"][name][data["reference_used"][name]["key"]]["settle_s"] for name in CONFIGS}
+    data["settle_same"] = {name: all(r["settle_s"] == reference_settle[name]
                                      for r in data["runs"][name].values() if r["status"] == "completed")
                            for name in CONFIGS}
     figure(data, out_dir / f"stiff_error{suffix}.png")
