@@ -62,11 +62,9 @@ def plausibility_warnings(system) -> list[str]:
 def run_size_warnings(config, system) -> list[str]:
     """Warnings, before a run starts, when it would take very many RK4 steps or its saved samples
     (t, x and every recorded output, float64) would need gigabytes of memory."""
-    from .simulation import output_function
-
     sim = config.simulation
     samples = round(sim.duration / sim.output_step) + 1
-    outputs = system.output_function() if hasattr(system, "output_function") else output_function(system)
+    outputs = system.output_function()
     width = 1 + system.nx + sum(outputs.numel_out(i) for i in range(outputs.n_out()))
     memory = 8.0 * samples * width
     warnings = []

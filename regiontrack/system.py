@@ -140,6 +140,13 @@ class System:
             raise RuntimeError("a parametric System without its initial_state Function (built outside system.build?)")
         return np.array(self.initial_state(p)).ravel()
 
+    def output_function(self) -> ca.Function:
+        """``outputs(t, x[, p])``: everything a result file records at one sample
+        (:func:`regiontrack.simulation.output_function`)."""
+        from .simulation.functions import output_function  # simulation imports this module
+
+        return output_function(self)
+
     @property
     def parameter_names(self) -> list[str]:
         return list(self.split.names)

@@ -109,9 +109,6 @@ class FleetSimulator(Simulator):
     def _watch_function(self):
         return self.fleet.step_watch(self.sim.sanity.max_speed)
 
-    def _output_function(self):
-        return self.fleet.output_function()
-
     def _hybrid_stepper_setup(self, options: dict) -> tuple[list[str], dict]:
         # the per-sample checks (first_divergent) name the vehicle; DOP853's own checks see x only
         return [f"x[{i}]" for i in range(self.fleet.nx)], {"speed_states": (0, 0), "pitch_index": -1, **options}

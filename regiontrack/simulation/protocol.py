@@ -99,3 +99,7 @@ class SimulatedSystem(Protocol):
     def x0_for(self, p=None) -> np.ndarray:
         """x(0) for runtime parameters p (default: the config's)."""
         ...
+
+    def output_function(self) -> ca.Function:
+        """``outputs(t, x[, p])``: what a result file records at one sample."""
+        ...

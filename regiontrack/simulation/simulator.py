@@ -24,7 +24,7 @@ from .checks import (
     state_names,
 )
 from .cvodes import CvodesChunks
-from .functions import cvodes_rhs, output_function, rk4_step, rollout_function, step_watch
+from .functions import cvodes_rhs, rk4_step, rollout_function, step_watch
 from .protocol import SimulatedSystem
 from .runtime import ZeroCopyCall, _InterruptAtChunkEnd, _make_bar, progress_enabled
 
@@ -103,10 +103,6 @@ class Simulator:
         """``watch(x, x_next) -> cause``: the checks after every RK4 step (:func:`step_watch`)."""
         return step_watch(self.system.nx, self.sim.sanity.max_speed)
 
-    def _output_function(self) -> ca.Function:
-        """``outputs(t, x[, p])``: what a result file records at one sample (:func:`output_function`)."""
-        return output_function(self._single_vehicle())
-
     def _hybrid_stepper_setup(self, options: dict) -> tuple[list[str], dict]:
         """(state names, options) of the :class:`~regiontrack.dop853.HybridStepper`'s per-step checks."""
         return self.state_names(), options
@@ -130,7 +126,7 @@ class Simulator:
     def cold_functions(self) -> list[ca.Function]:
         """What runs once per saved sample (the outputs), compiled at -O1 in parallel with the hot file."""
         system = self.system
-        outputs = self._output_function()
+        outputs = self.system.output_function()
         mapped = outputs.map(self.samples_per_chunk, "serial")
         t, x = ca.MX.sym("t", 1, self.samples_per_chunk), ca.MX.sym("x", system.nx, self.samples_per_chunk)
         p = [ca.MX.sym("p", system.n_p)] if system.n_p else []
@@ -321,7 +317,7 @@ class Simulator:
 
     # -- outputs
     def evaluate_outputs(self, t: np.ndarray, x: np.ndarray, p=None) -> dict[str, np.ndarray]:
-        """Every output (:func:`output_function`, or the system's own) at samples ``t`` (n,) and
+        """Every output (the system's ``output_function()``) at samples ``t`` (n,) and
         ``x`` (n, nx), at runtime parameters ``p`` (default: the current run's): one array per
         output, a row per sample; a chunk per call into the compiled library."""
         return self._evaluate(self.compile(), t, x, p)
